@@ -1,0 +1,407 @@
+"""The serial response time task of de Kleijn et al. (2022) on an MJX arm.
+
+`SequentialReacher` is the paper's task (shared/SPEC-sequential-reacher.md): a two-segment arm, hanging from
+a shoulder at the origin, is driven by world-frame body torques and must touch whichever of four targets is
+active. After each touch no target is active for an inter-stimulus interval (ISI); then the next target of the
+sequence appears. Touching pays max(0.7, 0.995ⁿ), n decisions after the target appeared; in the curriculum's
+second lesson each decision also costs `penalty_coef × hand displacement`.
+
+Units are Unity's (the original ran in Unity 2018.4 with ML-Agents 0.17); MuJoCo is z-up, so Unity's
+(x, y, z) is (x, z, y) here. One *decision* is `substeps` (4) physics steps of dt 0.02 s with the action held.
+
+Observation (37 float32 values, fixed once; checkpoints depend on the order):
+
+    idx     content
+    0-2     upper-arm position: segment centre relative to the shoulder (world frame)
+    3-6     upper-arm orientation quaternion (w, x, y, z), world
+    7-9     upper-arm angular velocity, world
+    10-12   upper-arm linear velocity of the centre of mass, world
+    13-25   the same 13 values for the forearm
+    26-28   goal: active target position (during the ISI the last touched target stays here)
+    29-31   hand position
+    32-35   one-hot of the *next* target (the one after the current)
+    36      1.0 while the ISI runs (a target was just touched), else 0.0
+
+No env-side normalisation: the learner normalises.
+
+The movement-penalty coefficient is `state.info["penalty_coef"]`, a float per env that the training loop may
+overwrite inside jit (the curriculum switches it on at the onset); `reset` sets it to `config.move_penalty`.
+
+Per-decision signals for episode statistics are in `state.metrics` (see `STEP_METRICS`);
+`sra.envs.wrappers.EpisodeStats` turns them into per-episode values.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from typing import Optional, Sequence, Tuple, Union
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+XML_PATH = os.path.join(os.path.dirname(__file__), "xmls", "reacher.xml")
+
+# Per-decision signals in `State.metrics`; EpisodeStats sums them into per-episode statistics.
+STEP_METRICS = (
+    "touched",          # 1.0 if the active target was touched in this decision
+    "response_time",    # decisions from target onset to touch (n + 1) when touched, else 0
+    "displacement",     # |hand(t+1) - hand(t)| over the decision
+    "dist_optimal",     # |hand(t+1) - optimal position| after the decision
+    "isi",              # 1.0 if the decision was taken during the ISI
+    "isi_dist_optimal",  # dist_optimal during ISI decisions, else 0
+    "penalty",          # movement penalty charged this decision (>= 0)
+    "nonfinite",        # 1.0 if the physics state went NaN/inf (the env is then done)
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class ReacherConfig:
+    """Static configuration of the sequential reacher. Sources in brackets: [paper], [code] (the Unity
+    project), [spec] (shared/SPEC-sequential-reacher.md's reading of both)."""
+
+    torque_scale: float = 50.0
+    """World-frame body torque per unit action [code; the upstream ML-Agents Reacher used 150]."""
+    substeps: int = 4
+    """Physics steps per decision, action held [code: decision period 4]."""
+    dt: float = 0.02
+    """Physics time step in seconds [code: Unity fixed timestep]."""
+    episode_length: int = 1000
+    """Decisions per episode, then truncation (not termination) [paper: 4000 physics steps]."""
+    isi: int = 250
+    """Inter-stimulus interval in physics steps; lasts ceil(isi / substeps) decisions [paper: 250;
+    code: 50 rendered frames ~ 42 physics steps]."""
+    touch_radius: float = 3.5
+    """Touch when the hand centre is within this distance of the active target's centre
+    [code: target radius 2.5 + hand radius 1.0]."""
+    reward_decay: float = 0.995
+    """Touch reward 1.0 * decay^n [paper]."""
+    reward_floor: float = 0.7
+    """Touch reward never falls below this [paper]."""
+    move_penalty: float = 0.001
+    """Lesson-2 movement-penalty coefficient; `reset` puts it in info['penalty_coef'] [paper and code]."""
+    move_penalty_per: str = "decision"
+    """'decision': coefficient x the decision's hand displacement (the paper's "in each time step", summed
+    over the decision's physics steps); 'physics_step': the code's, which charges the last decision's
+    displacement at each of its physics steps (substeps x per decision)."""
+    angular_drag: float = 0.05
+    """Unity angular drag of each segment, approximated as joint damping = drag x segment inertia [code]."""
+    max_angular_velocity: float = 7.0
+    """Unity 2018's Rigidbody.maxAngularVelocity default (rad/s), applied to each joint pair's swing rate
+    after every physics step (verify). Besides matching Unity, it keeps the explicit integrator stable when
+    a swing axis lines up with a segment's long axis (tiny inertia); 0 disables it."""
+    sequence: Union[str, Tuple[int, ...]] = "random"
+    """'random': a random sequence without immediate repeats [paper]. A tuple of target indices: a
+    deterministic repeating sequence (e.g. (0, 1, 2, 3), or the length-10 sequence of the human study)."""
+    random_phase: bool = True
+    """Deterministic sequences start at a random position of the cycle at each episode."""
+    target_probs: Optional[Tuple[float, ...]] = None
+    """Random condition only: probability of each target (renormalised excluding the current); None =
+    uniform [paper's discussion: the centering point should shift toward the more probable target]."""
+    target_angles_deg: Tuple[float, ...] = (0.0, 90.0, 180.0, 270.0)
+    """Targets at (r sin t, r cos t, height) [code]."""
+    target_ring_radius: float = 8.0
+    target_height: float = -8.0
+    optimal_position: Tuple[float, float, float] = (0.0, 0.0, -8.0)
+    """The centering point, equidistant from all targets [paper]."""
+    action_clip: float = 1.0
+    """Actions are clipped to [-action_clip, action_clip] before scaling [code]."""
+
+    @property
+    def num_targets(self) -> int:
+        return len(self.target_angles_deg)
+
+    @property
+    def isi_decisions(self) -> int:
+        return int(math.ceil(self.isi / self.substeps))
+
+    def validate(self) -> "ReacherConfig":
+        k = self.num_targets
+        if k < 2:
+            raise ValueError(f"target_angles_deg must give at least 2 targets, got {self.target_angles_deg!r}")
+        for name in ("substeps", "episode_length"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.isi < 0:
+            raise ValueError(f"isi must be >= 0 physics steps, got {self.isi!r}")
+        if self.max_angular_velocity < 0:
+            raise ValueError(f"max_angular_velocity must be >= 0 (0 = no cap), got {self.max_angular_velocity!r}")
+        if self.dt <= 0:
+            raise ValueError(f"dt must be > 0, got {self.dt!r}")
+        if self.move_penalty_per not in ("decision", "physics_step"):
+            raise ValueError(
+                f"move_penalty_per must be 'decision' or 'physics_step', got {self.move_penalty_per!r}")
+        if isinstance(self.sequence, str):
+            if self.sequence != "random":
+                raise ValueError(
+                    f"sequence must be 'random' or a tuple of target indices, got {self.sequence!r}")
+        else:
+            seq = tuple(int(i) for i in self.sequence)
+            if len(seq) < 2:
+                raise ValueError(f"a deterministic sequence needs at least 2 entries, got {seq!r}")
+            if any(i < 0 or i >= k for i in seq):
+                raise ValueError(f"sequence entries must be target indices in 0..{k - 1}, got {seq!r}")
+            repeats = [j for j in range(len(seq)) if seq[j] == seq[(j + 1) % len(seq)]]
+            if repeats:
+                raise ValueError(
+                    f"sequence {seq!r} repeats a target immediately at position {repeats[0]} "
+                    "(the cycle wraps around); a target never follows itself")
+        if self.target_probs is not None:
+            p = np.asarray(self.target_probs, dtype=np.float64)
+            if p.shape != (k,) or np.any(p < 0) or not np.isclose(p.sum(), 1.0):
+                raise ValueError(
+                    f"target_probs must be {k} non-negative numbers summing to 1, got {self.target_probs!r}")
+            if np.count_nonzero(p) < 2:
+                raise ValueError(
+                    f"target_probs {self.target_probs!r} must give at least two targets a chance "
+                    "(a target never follows itself)")
+        return self
+
+    def targets(self) -> np.ndarray:
+        """[num_targets, 3] target centres (z-up)."""
+        t = np.deg2rad(np.asarray(self.target_angles_deg, dtype=np.float64))
+        r = self.target_ring_radius
+        return np.stack([r * np.sin(t), r * np.cos(t), np.full_like(t, self.target_height)], -1)
+
+
+PRESETS = {
+    "paper": {},
+    "unity": {"isi": 42, "move_penalty_per": "physics_step"},
+}
+"""`paper` (default): the paper's text wins where it and the code disagree. `unity`: the original code's
+values (ISI of 50 frames ~ 42 physics steps; the decision's displacement charged at every physics step)."""
+
+
+def _inertia_about_joint(model: mujoco.MjModel, body: int) -> float:
+    return float(model.body_inertia[body][:2].max() + model.body_mass[body] * np.sum(model.body_ipos[body] ** 2))
+
+
+def load_model(config: ReacherConfig) -> mujoco.MjModel:
+    model = mujoco.MjModel.from_xml_path(XML_PATH)
+    model.opt.timestep = config.dt
+    # Unity's angular drag scales each body's angular velocity by (1 - drag dt) per step; joint damping of
+    # drag x (segment inertia about the joint) is the same torque for a segment rotating about its joint.
+    for joint in range(model.njnt):
+        body = model.jnt_bodyid[joint]
+        model.dof_damping[model.jnt_dofadr[joint]] = config.angular_drag * _inertia_about_joint(model, body)
+    return model
+
+
+class SequentialReacher(Env):
+    """The paper's arm and serial response time task, brax `Env` interface, MJX physics."""
+
+    def __init__(self, config: ReacherConfig = ReacherConfig()):
+        self.config = config.validate()
+        self.mj_model = load_model(config)
+        self.mjx_model = mjx.put_model(self.mj_model)
+        m = self.mj_model
+        self._upper = m.body("upper_arm").id
+        self._fore = m.body("forearm").id
+        self._upper_geom = m.geom("upper_arm").id
+        self._fore_geom = m.geom("forearm").id
+        self._hand = m.site("hand").id
+        self._targets = jnp.asarray(config.targets(), dtype=jnp.float32)
+        self._optimal = jnp.asarray(config.optimal_position, dtype=jnp.float32)
+        if isinstance(config.sequence, str):
+            self._sequence = None
+        else:
+            self._sequence = jnp.asarray(config.sequence, dtype=jnp.int32)
+        probs = config.target_probs or (1.0 / config.num_targets,) * config.num_targets
+        self._log_probs = jnp.log(jnp.asarray(probs, dtype=jnp.float32))
+        # The arm always starts hanging straight down at rest, so the initial physics state is a constant:
+        # resets cost a select, not a forward pass.
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        self._init_data = mjx.put_data(m, d)
+
+    # ------------------------------------------------------------------ brax Env interface
+    @property
+    def observation_size(self) -> int:
+        return 37
+
+    @property
+    def action_size(self) -> int:
+        return 4
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def dt(self) -> float:
+        """Seconds per decision."""
+        return self.config.dt * self.config.substeps
+
+    def reset(self, rng: jax.Array) -> State:
+        rng, key = jax.random.split(rng)
+        active, nxt, pos = self._first_targets(key)
+        data = self._init_data
+        hand = data.site_xpos[self._hand]
+        info = {
+            "rng": rng,
+            "active": active,
+            "next": nxt,
+            "seq_pos": pos,
+            "n": jnp.int32(0),
+            "isi_left": jnp.int32(0),
+            "t": jnp.int32(0),
+            "penalty_coef": jnp.float32(self.config.move_penalty),
+            "truncation": jnp.float32(0.0),
+            "hand": hand,
+        }
+        metrics = {k: jnp.float32(0.0) for k in STEP_METRICS}
+        obs = self._obs(data, info)
+        return State(data, obs, jnp.float32(0.0), jnp.float32(0.0), metrics, info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        cfg = self.config
+        info = state.info
+        action = jnp.clip(action, -cfg.action_clip, cfg.action_clip) * cfg.torque_scale
+        xfrc = jnp.zeros((self.mj_model.nbody, 6), jnp.float32)
+        # Unity's (50 a0, 0, 50 a1) becomes MuJoCo's (50 a0, 50 a1, 0): Unity's y is up.
+        xfrc = xfrc.at[self._upper, 3:5].set(action[:2]).at[self._fore, 3:5].set(action[2:])
+        data = state.pipeline_state.replace(xfrc_applied=xfrc)
+
+        def physics_step(d, _):
+            d = mjx.step(self.mjx_model, d)
+            d = d.replace(qvel=self._clamp_swing_rate(d.qvel))
+            # mjx.step runs the forward pass before integrating: site_xpos is the state at this step's start.
+            return d, d.site_xpos[self._hand]
+
+        data, hands = jax.lax.scan(physics_step, data, None, length=cfg.substeps)
+        # Positions after the last integration (the observation's and the touch test's final state).
+        data = mjx.kinematics(self.mjx_model, data)
+        hand = data.site_xpos[self._hand]
+        # Hand after each physics step of the decision: the touch is tested at every one, as Unity's trigger.
+        hands = jnp.concatenate([hands[1:], hand[None]], axis=0)
+
+        nonfinite = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
+        in_isi = info["isi_left"] > 0
+        goal = self._targets[info["active"]]
+        dist = jnp.linalg.norm(hands - goal, axis=-1)
+        touched = (~in_isi) & jnp.any(dist < cfg.touch_radius) & ~nonfinite
+        n = info["n"]
+        touch_reward = jnp.maximum(cfg.reward_floor, cfg.reward_decay ** n.astype(jnp.float32))
+
+        displacement = jnp.linalg.norm(hand - info["hand"])
+        per = 1.0 if cfg.move_penalty_per == "decision" else float(cfg.substeps)
+        penalty = info["penalty_coef"] * per * displacement
+        reward = jnp.where(touched, touch_reward, 0.0) - penalty
+
+        # Target bookkeeping: a touch starts the ISI; when the ISI ends the next target appears.
+        isi_left = jnp.where(touched, cfg.isi_decisions, jnp.maximum(info["isi_left"] - 1, 0))
+        rng, key = jax.random.split(info["rng"])
+        appears = (in_isi & (isi_left == 0)) | (touched & (cfg.isi_decisions == 0))
+        new_active, new_next, new_pos = self._advance(key, info["next"], info["seq_pos"])
+        active = jnp.where(appears, new_active, info["active"])
+        nxt = jnp.where(appears, new_next, info["next"])
+        pos = jnp.where(appears, new_pos, info["seq_pos"])
+        n = jnp.where(appears, 0, jnp.where(in_isi | touched, n, n + 1))
+
+        t = info["t"] + 1
+        truncated = (t >= cfg.episode_length) & ~nonfinite
+        done = (truncated | nonfinite).astype(jnp.float32)
+        reward = jnp.where(nonfinite, 0.0, reward)
+
+        dist_opt = jnp.linalg.norm(hand - self._optimal)
+        new_info = dict(info)
+        new_info.update(rng=rng, active=active, next=nxt, seq_pos=pos, n=n.astype(jnp.int32),
+                        isi_left=isi_left.astype(jnp.int32), t=t, hand=hand,
+                        truncation=truncated.astype(jnp.float32))
+        f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+        metrics = {
+            "touched": f32(touched),
+            "response_time": f32(jnp.where(touched, info["n"] + 1, 0)),
+            "displacement": f32(displacement),
+            "dist_optimal": f32(dist_opt),
+            "isi": f32(in_isi),
+            "isi_dist_optimal": f32(jnp.where(in_isi, dist_opt, 0.0)),
+            "penalty": f32(penalty),
+            "nonfinite": f32(nonfinite),
+        }
+        obs = self._obs(data, new_info)
+        obs = jnp.where(nonfinite, 0.0, obs)
+        return state.replace(pipeline_state=data, obs=obs, reward=f32(reward), done=done,
+                             metrics=metrics, info=new_info)
+
+    # ------------------------------------------------------------------ task pieces
+    def _draw_excluding(self, key: jax.Array, exclude: jax.Array) -> jax.Array:
+        logits = jnp.where(jnp.arange(self.config.num_targets) == exclude, -jnp.inf, self._log_probs)
+        return jax.random.categorical(key, logits).astype(jnp.int32)
+
+    def _first_targets(self, key: jax.Array):
+        """(active, next, sequence position) at episode start."""
+        if self._sequence is None:
+            k1, k2 = jax.random.split(key)
+            active = jax.random.categorical(k1, self._log_probs).astype(jnp.int32)
+            return active, self._draw_excluding(k2, active), jnp.int32(0)
+        length = self._sequence.shape[0]
+        pos = (jax.random.randint(key, (), 0, length) if self.config.random_phase else jnp.int32(0))
+        pos = pos.astype(jnp.int32)
+        return self._sequence[pos], self._sequence[(pos + 1) % length], pos
+
+    def _advance(self, key: jax.Array, nxt: jax.Array, pos: jax.Array):
+        """The next target becomes active; draw the one after it."""
+        if self._sequence is None:
+            return nxt, self._draw_excluding(key, nxt), pos
+        length = self._sequence.shape[0]
+        pos = (pos + 1) % length
+        return self._sequence[pos], self._sequence[(pos + 1) % length], pos
+
+    def _clamp_swing_rate(self, qvel: jax.Array) -> jax.Array:
+        """Caps each segment's swing rate |(qdot_x, qdot_y)| (orthogonal axes) at max_angular_velocity."""
+        cap = self.config.max_angular_velocity
+        if cap <= 0:
+            return qvel
+        pairs = qvel.reshape(2, 2)
+        norm = jnp.linalg.norm(pairs, axis=-1, keepdims=True)
+        scale = jnp.minimum(1.0, cap / jnp.maximum(norm, 1e-12))
+        return (pairs * scale).reshape(4)
+
+    def _body_velocities(self, data: mjx.Data):
+        """World angular velocity and centre-of-mass linear velocity of both segments, from the joint axes
+        and anchors of the last kinematics pass (serial hinges: omega = sum of axis_j * qdot_j)."""
+        axis, anchor, qvel = data.xaxis, data.xanchor, data.qvel
+        w_upper = axis[0] * qvel[0] + axis[1] * qvel[1]
+        w_fore = w_upper + axis[2] * qvel[2] + axis[3] * qvel[3]
+        shoulder, elbow = anchor[0], anchor[2]
+        com_upper = data.xipos[self._upper]
+        com_fore = data.xipos[self._fore]
+        v_upper = jnp.cross(w_upper, com_upper - shoulder)
+        v_elbow = jnp.cross(w_upper, elbow - shoulder)
+        v_fore = v_elbow + jnp.cross(w_fore, com_fore - elbow)
+        return w_upper, v_upper, w_fore, v_fore
+
+    def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
+        w_upper, v_upper, w_fore, v_fore = self._body_velocities(data)
+        shoulder = data.xanchor[0]
+        goal = self._targets[info["active"]]
+        next_onehot = jax.nn.one_hot(info["next"], self.config.num_targets, dtype=jnp.float32)
+        obs = jnp.concatenate([
+            data.geom_xpos[self._upper_geom] - shoulder, data.xquat[self._upper], w_upper, v_upper,
+            data.geom_xpos[self._fore_geom] - shoulder, data.xquat[self._fore], w_fore, v_fore,
+            goal, data.site_xpos[self._hand], next_onehot,
+            (info["isi_left"] > 0).astype(jnp.float32)[None],
+        ])
+        return obs.astype(jnp.float32)
+
+    # ------------------------------------------------------------------ helpers for tests and rendering
+    def target_positions(self) -> np.ndarray:
+        return np.asarray(self._targets)
+
+    def hand_position(self, state: State) -> jax.Array:
+        return state.pipeline_state.site_xpos[..., self._hand, :]
+
+    def with_qpos(self, state: State, qpos: Sequence[float], qvel: Optional[Sequence[float]] = None) -> State:
+        """A copy of `state` with the arm moved to `qpos` (forward kinematics recomputed)."""
+        data = state.pipeline_state.replace(
+            qpos=jnp.asarray(qpos, jnp.float32),
+            qvel=jnp.zeros(4, jnp.float32) if qvel is None else jnp.asarray(qvel, jnp.float32))
+        data = mjx.kinematics(self.mjx_model, data)
+        info = dict(state.info, hand=data.site_xpos[self._hand])
+        return state.replace(pipeline_state=data, obs=self._obs(data, info), info=info)

@@ -1,0 +1,137 @@
+"""Wrappers that turn a single-episode env into what a training loop steps.
+
+`EpisodeStats` (per env) sums the env's per-decision signals (`STEP_METRICS`) into per-episode statistics
+kept in `info["episode"]` and reported in `metrics` under `ep_*` names; on the decision that ends an episode
+they are the whole episode's values. `AutoReset` (batched) restarts finished envs with a fresh `reset(rng)`,
+so every episode draws new randomness (a new target sequence, a new goal); brax's and Playground's
+auto-resets restore a cached first state and would replay the first episode's draws forever.
+`Batched` vmaps an env over a leading axis of envs.
+
+Stack for training: `AutoReset(Batched(EpisodeStats(env)))` — see `wrap_for_training`.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env, State, Wrapper
+
+# Per-episode statistics in `metrics` (the quantities of the paper's Figures 3-6).
+EPISODE_METRICS = (
+    "ep_return",                   # sum of rewards
+    "ep_touches",                  # targets touched
+    "ep_response_time",            # mean decisions from target onset to touch (0 if no touch)
+    "ep_response_time_sum",        # sum of response times (pool over episodes with ep_touches)
+    "ep_distance_moved",           # mean |delta hand| per decision
+    "ep_distance_to_optimal",      # mean distance of the hand to the optimal position, all decisions
+    "ep_isi_distance_to_optimal",  # the same over ISI decisions only (0 if none)
+    "ep_isi_decisions",            # decisions spent in the ISI
+    "ep_length",                   # decisions
+)
+
+_SUMS = ("return", "touched", "response_time", "displacement", "dist_optimal", "isi_dist_optimal", "isi",
+         "length")
+
+
+class EpisodeStats(Wrapper):
+    """Accumulates per-episode statistics of one env (use under `Batched`)."""
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        acc = {k: jnp.float32(0.0) for k in _SUMS}
+        info = dict(state.info, episode=acc)
+        metrics = dict(state.metrics, **_episode_metrics(acc))
+        return state.replace(info=info, metrics=metrics)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        acc = state.info["episode"]
+        state = self.env.step(state, action)
+        m = state.metrics
+        acc = {
+            "return": acc["return"] + state.reward,
+            "touched": acc["touched"] + m["touched"],
+            "response_time": acc["response_time"] + m["response_time"],
+            "displacement": acc["displacement"] + m["displacement"],
+            "dist_optimal": acc["dist_optimal"] + m["dist_optimal"],
+            "isi_dist_optimal": acc["isi_dist_optimal"] + m["isi_dist_optimal"],
+            "isi": acc["isi"] + m["isi"],
+            "length": acc["length"] + 1.0,
+        }
+        info = dict(state.info, episode=acc)
+        return state.replace(info=info, metrics=dict(m, **_episode_metrics(acc)))
+
+
+def _episode_metrics(acc: dict) -> dict:
+    length = jnp.maximum(acc["length"], 1.0)
+    return {
+        "ep_return": acc["return"],
+        "ep_touches": acc["touched"],
+        "ep_response_time": acc["response_time"] / jnp.maximum(acc["touched"], 1.0),
+        "ep_response_time_sum": acc["response_time"],
+        "ep_distance_moved": acc["displacement"] / length,
+        "ep_distance_to_optimal": acc["dist_optimal"] / length,
+        "ep_isi_distance_to_optimal": acc["isi_dist_optimal"] / jnp.maximum(acc["isi"], 1.0),
+        "ep_isi_decisions": acc["isi"],
+        "ep_length": acc["length"],
+    }
+
+
+class Batched(Wrapper):
+    """vmaps `reset` over a [num_envs, 2] key array (or splits one key) and `step` over the batch."""
+
+    def __init__(self, env: Env, num_envs: int):
+        super().__init__(env)
+        if int(num_envs) < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
+        self.num_envs = int(num_envs)
+
+    def reset(self, rng: jax.Array) -> State:
+        if rng.ndim == 1:
+            rng = jax.random.split(rng, self.num_envs)
+        return jax.vmap(self.env.reset)(rng)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        return jax.vmap(self.env.step)(state, action)
+
+
+class AutoReset(Wrapper):
+    """Restarts finished envs of a batch with a fresh `reset`, drawing new episode randomness.
+
+    The returned state of a finished env carries the reset's physics, observation and info, and the
+    finishing step's reward, done and metrics (so `ep_*` metrics there are the finished episode's).
+    Info keys in `keep` survive the reset (by default the curriculum's `penalty_coef`).
+    When no env of the batch is done, a `lax.cond` skips the reset entirely (under an outer vmap over
+    learners the cond becomes a select, which stays cheap because the env's reset is a constant physics
+    state plus a few random draws).
+    """
+
+    def __init__(self, env: Env, keep: Sequence[str] = ("penalty_coef",)):
+        super().__init__(env)
+        self.keep = tuple(keep)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        state = self.env.step(state, action)
+
+        def reset_done(state: State) -> State:
+            keys = jax.vmap(lambda k: jax.random.split(k)[1])(state.info["rng"])
+            fresh = self.env.reset(keys)
+            for k in self.keep:
+                fresh.info[k] = state.info[k]
+            done = state.done.astype(bool)
+
+            def pick(new, old):
+                return jnp.where(done.reshape(done.shape + (1,) * (old.ndim - done.ndim)), new, old)
+
+            return state.replace(
+                pipeline_state=jax.tree.map(pick, fresh.pipeline_state, state.pipeline_state),
+                obs=pick(fresh.obs, state.obs),
+                info=jax.tree.map(pick, fresh.info, state.info))
+
+        return jax.lax.cond(jnp.any(state.done > 0), reset_done, lambda s: s, state)
+
+
+def wrap_for_training(env: Env, num_envs: int) -> Env:
+    """The stack the training loop steps: `AutoReset(Batched(EpisodeStats(env), num_envs))`."""
+    return AutoReset(Batched(EpisodeStats(env), num_envs))
