@@ -314,7 +314,8 @@ class SequentialReacher(Env):
                         isi_left=isi_left.astype(jnp.int32), t=t, hand=hand,
                         truncation=truncated.astype(jnp.float32))
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
-        metrics = {
+        metrics = dict(state.metrics)  # keys that outer wrappers (e.g. brax's) added survive
+        metrics.update({
             "touched": f32(touched),
             "response_time": f32(jnp.where(touched, info["n"] + 1, 0)),
             "displacement": f32(displacement),
@@ -323,7 +324,7 @@ class SequentialReacher(Env):
             "isi_dist_optimal": f32(jnp.where(in_isi, dist_opt, 0.0)),
             "penalty": f32(penalty),
             "nonfinite": f32(nonfinite),
-        }
+        })
         obs = self._obs(data, new_info)
         obs = jnp.where(nonfinite, 0.0, obs)
         return state.replace(pipeline_state=data, obs=obs, reward=f32(reward), done=done,

@@ -102,6 +102,8 @@ class AutoReset(Wrapper):
     The returned state of a finished env carries the reset's physics, observation and info, and the
     finishing step's reward, done and metrics (so `ep_*` metrics there are the finished episode's).
     Info keys in `keep` survive the reset (by default the curriculum's `penalty_coef`).
+    `info["final_obs"]` is the observation the step produced before any reset, so a learner can bootstrap
+    the value of a truncated episode from its real last state.
     When no env of the batch is done, a `lax.cond` skips the reset entirely (under an outer vmap over
     learners the cond becomes a select, which stays cheap because the env's reset is a constant physics
     state plus a few random draws).
@@ -111,14 +113,19 @@ class AutoReset(Wrapper):
         super().__init__(env)
         self.keep = tuple(keep)
 
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        return state.replace(info=dict(state.info, final_obs=state.obs))
+
     def step(self, state: State, action: jax.Array) -> State:
         state = self.env.step(state, action)
+        state = state.replace(info=dict(state.info, final_obs=state.obs))
 
         def reset_done(state: State) -> State:
             keys = jax.vmap(lambda k: jax.random.split(k)[1])(state.info["rng"])
             fresh = self.env.reset(keys)
-            for k in self.keep:
-                fresh.info[k] = state.info[k]
+            fresh_info = dict(fresh.info, final_obs=state.obs)
+            fresh_info.update({k: state.info[k] for k in self.keep})
             done = state.done.astype(bool)
 
             def pick(new, old):
@@ -127,7 +134,7 @@ class AutoReset(Wrapper):
             return state.replace(
                 pipeline_state=jax.tree.map(pick, fresh.pipeline_state, state.pipeline_state),
                 obs=pick(fresh.obs, state.obs),
-                info=jax.tree.map(pick, fresh.info, state.info))
+                info=jax.tree.map(pick, fresh_info, state.info))
 
         return jax.lax.cond(jnp.any(state.done > 0), reset_done, lambda s: s, state)
 
