@@ -1,0 +1,126 @@
+"""Everything computed from one run, once: summaries, the late window, split-half SDs and the tests on them.
+
+`compute_results` is the one entry point; findings, figures and the report only read a `Results`.
+Samples for a condition are all its learners' late-window summaries pooled (the unit of the paper's Fig. 4
+and of its split-half resampling); tests on learner means are given beside them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from . import paper
+from .io import Condition, Run
+from .stats import N_SPLITS, TTest, paired, split_half_sds, welch
+from .summaries import PAPER_WINDOW, LateWindow, Summary, late_window, summarize
+
+# Metrics compared between conditions (Welch) and resampled (split-half SDs), in report order.
+COMPARED_METRICS = ("return", "response_time", "distance_moved", "distance_to_optimal", "isi_distance_to_optimal")
+TABLE_METRICS = ("return", "touches") + COMPARED_METRICS[1:]
+ALPHA = 0.05
+STILL_TOUCHES = 1.0  # a learner touching fewer targets than this per episode (late mean) is "still"
+MAX_ALL_PAIRS = 6  # with more conditions per β, pairwise tables cover only the paper's onsets
+
+
+@dataclass(frozen=True)
+class Results:
+    run: Run
+    summary: Summary
+    window: LateWindow
+    seed: int
+    n_splits: int
+    split_half: Mapping[str, Mapping[int, np.ndarray]] = field(repr=False)  # metric -> condition index -> [2·n_splits]
+    table_metrics: tuple[str, ...] = TABLE_METRICS
+    alpha: float = ALPHA
+    still_touches: float = STILL_TOUCHES
+
+    @property
+    def conditions(self) -> tuple[Condition, ...]:
+        return self.run.conditions
+
+    def entropies(self) -> list[float]:
+        return self.run.entropies()
+
+    def group(self, beta: float) -> list[Condition]:
+        """Conditions with entropy β, by onset."""
+        return self.run.conditions_with_entropy(beta)
+
+    def paper_conditions(self, beta: float) -> dict[float, Condition]:
+        """Paper onset -> matching condition at entropy β."""
+        return paper.paper_conditions(self.group(beta))
+
+    def compared_conditions(self, beta: float) -> list[Condition]:
+        group = self.group(beta)
+        return group if len(group) <= MAX_ALL_PAIRS else list(self.paper_conditions(beta).values())
+
+    def pairs(self, beta: float) -> list[tuple[Condition, Condition]]:
+        conds = self.compared_conditions(beta)
+        return [(a, b) for i, a in enumerate(conds) for b in conds[i + 1 :]]
+
+    def welch(self, metric: str, a: Condition, b: Condition) -> TTest:
+        """Welch t on pooled late-window samples."""
+        return welch(self.window.samples(metric, a), self.window.samples(metric, b))
+
+    def welch_learners(self, metric: str, a: Condition, b: Condition) -> TTest:
+        """Welch t on learners' late-window means (one value per learner)."""
+        return welch(self.window.learner_means(metric, a), self.window.learner_means(metric, b))
+
+    def sd_test(self, metric: str, a: Condition, b: Condition) -> TTest:
+        """Welch t between two conditions' split-half SD sets."""
+        return welch(self.split_half[metric][a.index], self.split_half[metric][b.index])
+
+    def isi_vs_episode(self, condition: Condition) -> TTest:
+        """Paired t of ISI against whole-episode distance to optimal, over the same late-window summaries."""
+        return paired(*self.window.paired("isi_distance_to_optimal", "distance_to_optimal", condition))
+
+    def learner_late_means(self, metric: str) -> np.ndarray:
+        """[L] each learner's late-window mean."""
+        out = np.full(self.run.n_learners, np.nan)
+        for c in self.conditions:
+            out[c.learners] = self.window.learner_means(metric, c)
+        return out
+
+    def still_learners(self) -> np.ndarray:
+        """Indices of learners whose late mean touches per episode is below `still_touches`."""
+        touches = self.learner_late_means("touches")
+        return np.flatnonzero(np.isfinite(touches) & (touches < self.still_touches))
+
+    def over_training(self, metric: str, condition: Condition) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(bin_end [B], mean [B], SD [B]) across the condition's learners of their summaries."""
+        x = self.summary[metric][condition.learners]
+        n = np.isfinite(x).sum(axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(n > 0, np.nansum(x, axis=0) / np.maximum(n, 1), np.nan)
+            sq = np.nansum((x - mean) ** 2, axis=0)
+            sd = np.where(n > 1, np.sqrt(sq / np.maximum(n - 1, 1)), np.where(n == 1, 0.0, np.nan))
+        return self.summary.bin_end, mean, sd
+
+
+def compute_results(
+    run: Run,
+    window: tuple[float, float] = PAPER_WINDOW,
+    seed: int = 0,
+    n_splits: int = N_SPLITS,
+    freq: float | None = None,
+    extra_metrics: tuple[str, ...] = (),
+) -> Results:
+    """Summaries, the late window and split-half SDs (seeded per metric and condition, so reproducible).
+
+    extra_metrics: more metric names of the run (e.g. "entropy_loss") for the late-window table.
+    """
+    for name in extra_metrics:
+        run.metric(name)  # an unknown name raises here, listing the valid ones
+    summary = summarize(run, freq)
+    late = late_window(run, *window, summary=summary)
+    split_half = {
+        metric: {
+            c.index: split_half_sds(late.samples(metric, c), n_splits, np.random.default_rng([seed, m, c.index]))
+            for c in run.conditions
+        }
+        for m, metric in enumerate(COMPARED_METRICS)
+    }
+    table = TABLE_METRICS + tuple(m for m in extra_metrics if m not in TABLE_METRICS)
+    return Results(run, summary, late, int(seed), int(n_splits), split_half, table)

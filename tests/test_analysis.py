@@ -1,0 +1,238 @@
+"""sra.analysis: statistics against scipy/numpy, episode-weighted binning, the late window, the report, the CLI."""
+
+import itertools
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from sra.analysis import (
+    RunFormatError,
+    UnknownMetricError,
+    analyze,
+    bin_updates,
+    compute_results,
+    findings,
+    late_window,
+    load_run,
+    make_fake_run,
+    split_half_sds,
+    summarize,
+    welch,
+)
+from sra.analysis.figures import FIGURES
+from sra.analysis.report import FIGURE_DIR, SECTIONS
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    """4 onsets × 2 entropies × 3 seeds, the full 6M budget, data shaped like the paper's findings."""
+    return make_fake_run(tmp_path_factory.mktemp("paper"), seeds=3, profile="paper")
+
+
+@pytest.fixture(scope="module")
+def paper_report(paper_run):
+    return analyze(paper_run)
+
+
+# --- statistics ---------------------------------------------------------------------------------------------
+
+
+def test_split_half_recovers_known_sds():
+    rng = np.random.default_rng(1)
+    narrow, wide = rng.normal(0, 1, 400), rng.normal(5, 3, 400)
+    sd_narrow, sd_wide = split_half_sds(narrow, 100, rng=0), split_half_sds(wide, 100, rng=0)
+    assert sd_narrow.shape == sd_wide.shape == (200,)
+    assert sd_narrow.mean() == pytest.approx(1.0, abs=0.1)
+    assert sd_wide.mean() == pytest.approx(3.0, abs=0.3)
+    test = welch(sd_wide, sd_narrow)
+    assert test.t > 50 and test.p < 1e-10
+
+
+def test_split_half_sds_are_sds_of_halves():
+    x = np.array([0.0, 1.0, 5.0, 11.0])
+    half_sds = {round(float(np.std(pair, ddof=1)), 12) for pair in itertools.combinations(x, 2)}
+    sds = split_half_sds(x, 50, rng=3)
+    assert {round(float(s), 12) for s in sds} <= half_sds
+    # each split's two halves are complementary: the SD pair (first, second) must come from a partition
+    partitions = {
+        (round(float(np.std(a, ddof=1)), 12), round(float(np.std(np.setdiff1d(x, a), ddof=1)), 12))
+        for a in itertools.combinations(x, 2)
+    }
+    assert set(zip(np.round(sds[:50], 12), np.round(sds[50:], 12))) <= partitions
+
+
+def test_split_half_seeded():
+    x = np.random.default_rng(0).normal(size=101)
+    np.testing.assert_array_equal(split_half_sds(x, rng=7), split_half_sds(x, rng=7))
+    assert not np.array_equal(split_half_sds(x, rng=7), split_half_sds(x, rng=8))
+    assert np.isnan(split_half_sds([1.0, 2.0, np.nan], 10)).all()  # too few samples to split
+
+
+def test_welch_matches_scipy_and_satterthwaite():
+    rng = np.random.default_rng(2)
+    a, b = rng.normal(0.5, 0.1, 30), rng.normal(0.3, 0.4, 50)
+    ours = welch(np.append(a, np.nan), b)  # NaNs are dropped
+    ref = stats.ttest_ind(a, b, equal_var=False)
+    va, vb = a.var(ddof=1) / a.size, b.var(ddof=1) / b.size
+    dof = (va + vb) ** 2 / (va**2 / (a.size - 1) + vb**2 / (b.size - 1))
+    assert ours.t == pytest.approx(ref.statistic, rel=1e-12)
+    assert ours.p == pytest.approx(ref.pvalue, rel=1e-12)
+    assert ours.df == pytest.approx(dof, rel=1e-12)
+    assert (ours.n_a, ours.n_b) == (30, 50)
+    assert ours.favours_a() and not ours.favours_b()
+    assert not welch([1.0], b).valid
+
+
+# --- summaries ----------------------------------------------------------------------------------------------
+
+
+def test_binning_weights_by_episodes():
+    steps = np.array([20, 40, 50, 60, 80, 100])
+    values = np.array([[1.0, 3.0, 9.0, np.nan, 2.0, 4.0]])
+    episodes = np.array([[1.0, 3.0, 0.0, 5.0, 2.0, 2.0]])  # update at 50 ends bin 0 but has no episodes
+    bin_end, binned = bin_updates(values, steps, 50, episodes)
+    np.testing.assert_array_equal(bin_end, [50.0, 100.0])
+    np.testing.assert_allclose(binned, [[(1 * 1 + 3 * 3) / 4, (2 * 2 + 4 * 2) / 4]])
+    _, unweighted = bin_updates(values, steps, 50)
+    np.testing.assert_allclose(unweighted, [[13 / 3, 3.0]])
+    _, empty = bin_updates(values, steps, 50, np.zeros_like(episodes))
+    assert np.isnan(empty).all()
+
+
+def test_late_window_is_the_papers_20_summaries(paper_run):
+    run = load_run(paper_run)
+    summary = summarize(run)
+    window = late_window(run, summary=summary)
+    assert not run.partial and not window.scaled
+    np.testing.assert_allclose(window.bin_end, 5e6 + 5e4 * np.arange(1, 21))
+    assert window.values["return"].shape == (run.n_learners, 20)
+    cond = run.conditions[0]
+    assert window.by_condition("return")[cond.index].shape == (3, 20)
+    assert window.samples("return", cond).size == 60
+    np.testing.assert_allclose(window.learner_means("return", cond), window.values["return"][cond.learners].mean(1))
+
+
+def test_late_window_scales_for_short_and_partial_runs(tmp_path):
+    short = load_run(make_fake_run(tmp_path / "short", steps=1_200_000))
+    window = late_window(short)
+    assert window.scaled and not short.partial
+    assert window.end == short.steps_reached and window.start == pytest.approx(short.steps_reached * 5 / 6)
+    assert "scaled" in window.note
+    partial = load_run(make_fake_run(tmp_path / "partial", updates=150))
+    assert partial.partial and late_window(partial).scaled and "partial run" in late_window(partial).note
+
+
+# --- report, findings, figures ------------------------------------------------------------------------------
+
+
+def test_report_has_every_section_and_figure(paper_report):
+    out = paper_report.parent
+    text = paper_report.read_text()
+    for section in SECTIONS:
+        assert section in text
+    for name in FIGURES.values():
+        png = out / FIGURE_DIR / name
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+        assert f"]({FIGURE_DIR}/{name})" in text
+    assert "paper SD" in text and "t(396) = 522.94" in text and "0.72" in text  # the paper's numbers beside ours
+    assert "| partial | no |" in text
+
+
+def test_findings_hold_on_paper_like_data(paper_run):
+    verdicts = {f.key: f.verdict for f in findings(compute_results(load_run(paper_run)))}
+    assert verdicts == dict.fromkeys(verdicts, "holds") and len(verdicts) == 6
+
+
+def test_findings_flip_when_data_contradict_the_paper(tmp_path):
+    run = load_run(make_fake_run(tmp_path, profile="contradict"))
+    verdicts = {f.key: f.verdict for f in findings(compute_results(run))}
+    for key in ("reward", "variability", "slower", "centering", "centering_curriculum"):
+        assert verdicts[key] == "does not hold", key
+    assert verdicts["bimodal"] != "holds"  # no still learners at onset 0
+
+
+def test_results_reproducible_by_seed(paper_run):
+    run = load_run(paper_run)
+    a, b, c = (compute_results(run, seed=s) for s in (0, 0, 1))
+    cond = run.conditions[0].index
+    np.testing.assert_array_equal(a.split_half["return"][cond], b.split_half["return"][cond])
+    assert not np.array_equal(a.split_half["return"][cond], c.split_half["return"][cond])
+
+
+def test_fine_onset_grid_and_partial_run(tmp_path):
+    grid = make_fake_run(tmp_path / "grid", onsets=np.arange(0, 3_000_001, 100_000), entropies=(5e-3,), seeds=2,
+                         steps=600_000)  # fmt: skip
+    text = analyze(grid).read_text()
+    assert "Late window scaled" in text and (grid / FIGURE_DIR / FIGURES["onset_curve"]).is_file()
+    partial = make_fake_run(tmp_path / "partial", onsets=(0, 400_000), entropies=(0.0,), seeds=2, updates=100)
+    assert "Partial run" in analyze(partial, tmp_path / "out").read_text()
+
+
+# --- bad input ------------------------------------------------------------------------------------------------
+
+
+def test_bad_input_names_the_path(tmp_path, paper_run):
+    with pytest.raises(RunFormatError, match="does not exist"):
+        load_run(tmp_path / "nowhere")
+    (tmp_path / "no_npz").mkdir()
+    (tmp_path / "no_npz" / "config.json").write_text((paper_run / "config.json").read_text())
+    with pytest.raises(RunFormatError, match=r"no_npz/metrics\.npz"):
+        load_run(tmp_path / "no_npz")
+    (tmp_path / "no_npz" / "metrics.npz").write_bytes(b"not a zip file")
+    with pytest.raises(RunFormatError, match="not an .npz archive"):
+        load_run(tmp_path / "no_npz")
+    arrays = dict(np.load(paper_run / "metrics.npz"))
+    del arrays["touches"]
+    np.savez(tmp_path / "no_npz" / "metrics.npz", **arrays)
+    with pytest.raises(RunFormatError, match="touches"):
+        load_run(tmp_path / "no_npz")
+    with pytest.raises(UnknownMetricError, match="'speed'.*available"):
+        load_run(paper_run).metric("speed")
+    config = json.loads((paper_run / "config.json").read_text())
+    config["conditions"] = config["conditions"][:2]
+    (tmp_path / "no_npz" / "config.json").write_text(json.dumps(config))
+    np.savez(tmp_path / "no_npz" / "metrics.npz", **dict(np.load(paper_run / "metrics.npz")))
+    with pytest.raises(RunFormatError, match="not an index"):
+        load_run(tmp_path / "no_npz")
+
+
+def test_loader_accepts_the_training_codes_layout(tmp_path, paper_run):
+    """Extra [L] arrays (the learner table's `penalty`) and conditions that omit an unswept field load."""
+    arrays = dict(np.load(paper_run / "metrics.npz"))
+    arrays["penalty"] = np.full(arrays["condition"].shape, 1e-3)
+    np.savez_compressed(tmp_path / "metrics.npz", **arrays)
+    config = json.loads((paper_run / "config.json").read_text())
+    for cond in config["conditions"]:
+        del cond["entropy"]
+    (tmp_path / "config.json").write_text(json.dumps(config))
+    run = load_run(tmp_path)
+    assert "penalty" in run.learner_extras and "penalty" not in run.metrics
+    assert [c.entropy for c in run.conditions] == pytest.approx([0.0] * 4 + [5e-3] * 4)
+    assert run.conditions[5].label == "onset 400K, β=5e-3"
+
+
+def _cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "sra.analysis", *map(str, args)], cwd=REPO, capture_output=True, text=True, timeout=60
+    )
+
+
+def test_cli(tmp_path, paper_run):
+    out = tmp_path / "out"
+    ok = _cli(paper_run, "--out", out, "--window", "5e6:6e6", "--seed", "3")
+    assert ok.returncode == 0, ok.stderr
+    assert str(out / "REPORT.md") in ok.stdout and (out / "REPORT.md").is_file()
+    missing = _cli(tmp_path / "nowhere")
+    assert missing.returncode == 2
+    assert str(tmp_path / "nowhere") in missing.stderr and "Traceback" not in missing.stderr
+    bad_window = _cli(paper_run, "--window", "6e6")
+    assert bad_window.returncode == 2 and "START:END" in bad_window.stderr
+    unknown = _cli(paper_run, "--out", out, "--metrics", "approx_kl,speed")
+    assert unknown.returncode == 2 and "'speed'" in unknown.stderr and "Traceback" not in unknown.stderr
