@@ -49,16 +49,12 @@ class EpisodeStats(Wrapper):
         acc = state.info["episode"]
         state = self.env.step(state, action)
         m = state.metrics
-        acc = {
-            "return": acc["return"] + state.reward,
-            "touched": acc["touched"] + m["touched"],
-            "response_time": acc["response_time"] + m["response_time"],
-            "displacement": acc["displacement"] + m["displacement"],
-            "dist_optimal": acc["dist_optimal"] + m["dist_optimal"],
-            "isi_dist_optimal": acc["isi_dist_optimal"] + m["isi_dist_optimal"],
-            "isi": acc["isi"] + m["isi"],
-            "length": acc["length"] + 1.0,
-        }
+        zero = jnp.zeros_like(state.reward)
+        # Envs without a signal (e.g. test probes) count it as 0.
+        step = {k: m.get(k, zero) for k in ("touched", "response_time", "displacement", "dist_optimal",
+                                             "isi_dist_optimal", "isi")}
+        step.update({"return": state.reward, "length": jnp.ones_like(state.reward)})
+        acc = {k: acc[k] + step[k] for k in acc}
         info = dict(state.info, episode=acc)
         return state.replace(info=info, metrics=dict(m, **_episode_metrics(acc)))
 
@@ -101,7 +97,8 @@ class AutoReset(Wrapper):
 
     The returned state of a finished env carries the reset's physics, observation and info, and the
     finishing step's reward, done and metrics (so `ep_*` metrics there are the finished episode's).
-    Info keys in `keep` survive the reset (by default the curriculum's `penalty_coef`).
+    Info keys in `keep` survive the reset: the curriculum's `penalty_coef`, and `truncation`, which says
+    whether the finishing step hit the time limit (a learner bootstraps there instead of stopping).
     `info["final_obs"]` is the observation the step produced before any reset, so a learner can bootstrap
     the value of a truncated episode from its real last state.
     When no env of the batch is done, a `lax.cond` skips the reset entirely (under an outer vmap over
@@ -109,7 +106,7 @@ class AutoReset(Wrapper):
     state plus a few random draws).
     """
 
-    def __init__(self, env: Env, keep: Sequence[str] = ("penalty_coef",)):
+    def __init__(self, env: Env, keep: Sequence[str] = ("penalty_coef", "truncation")):
         super().__init__(env)
         self.keep = tuple(keep)
 
@@ -125,7 +122,7 @@ class AutoReset(Wrapper):
             keys = jax.vmap(lambda k: jax.random.split(k)[1])(state.info["rng"])
             fresh = self.env.reset(keys)
             fresh_info = dict(fresh.info, final_obs=state.obs)
-            fresh_info.update({k: state.info[k] for k in self.keep})
+            fresh_info.update({k: state.info[k] for k in self.keep if k in state.info})
             done = state.done.astype(bool)
 
             def pick(new, old):

@@ -1,0 +1,109 @@
+"""Orbax checkpoints of the whole training state of a run (all its learners) plus the run's JSON spec.
+
+Layout of a run directory:
+    run.json              what was run: Config, learner table (conditions, seeds, hypers), budget
+    checkpoints/<update>/  orbax StandardCheckpointer trees of the stacked TrainState (leading learner axis)
+
+Saving goes through an orbax CheckpointManager (atomic: a step appears only once fully written; the
+newest `max_to_keep` are kept), so an interrupted save never damages the previous checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from typing import Any, Optional
+
+import jax
+import jax.numpy as jnp
+import orbax.checkpoint as ocp
+
+
+class CheckpointError(RuntimeError):
+    pass
+
+
+def _manager(run_dir: str, max_to_keep: int = 2) -> ocp.CheckpointManager:
+    path = os.path.abspath(os.path.join(run_dir, "checkpoints"))
+    return ocp.CheckpointManager(path, options=ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True))
+
+
+class Checkpointer:
+    """Saves and restores the stacked TrainState of a run directory."""
+
+    def __init__(self, run_dir: str, max_to_keep: int = 2):
+        self.run_dir = run_dir
+        self._mngr = _manager(run_dir, max_to_keep)
+
+    def latest(self) -> Optional[int]:
+        return self._mngr.latest_step()
+
+    def save(self, update: int, state: Any) -> None:
+        self._mngr.save(int(update), args=ocp.args.StandardSave(_saveable(state)))
+        self._mngr.wait_until_finished()
+
+    def restore(self, abstract_state: Any, update: Optional[int] = None) -> Any:
+        """Restore into the structure/shapes/shardings of `abstract_state` (e.g. `abstract_like(state)`)."""
+        update = self.latest() if update is None else update
+        if update is None:
+            raise CheckpointError(f"no checkpoint under {os.path.join(self.run_dir, 'checkpoints')}")
+        try:
+            saved = self._mngr.restore(int(update), args=ocp.args.StandardRestore(_saveable(abstract_state)))
+            return _unsaveable(saved, abstract_state)
+        except Exception as e:  # orbax raises many types for truncated / mismatched trees
+            raise CheckpointError(
+                f"checkpoint {update} in {self.run_dir} could not be restored ({type(e).__name__}: "
+                f"{str(e)[:300]}). It is corrupt or was written by a different configuration; the files "
+                "were left untouched. Valid: a checkpoint written by `train.py` with the run.json beside it."
+            ) from e
+
+    def close(self) -> None:
+        self._mngr.close()
+
+
+def _saveable(tree: Any) -> dict:
+    """The tree's non-empty leaves keyed by position: orbax refuses zero-size arrays, and mjx.Data has
+    several (no actuators, no contacts). The structure comes back from the abstract state on restore."""
+    leaves = jax.tree.leaves(tree)
+    return {f"{i:05d}": x for i, x in enumerate(leaves) if math.prod(x.shape) > 0}
+
+
+def _unsaveable(saved: dict, abstract_state: Any) -> Any:
+    leaves, treedef = jax.tree.flatten(abstract_state)
+    out = []
+    for i, x in enumerate(leaves):
+        key = f"{i:05d}"
+        out.append(saved[key] if key in saved else jnp.zeros(x.shape, x.dtype))
+    return jax.tree.unflatten(treedef, out)
+
+
+def write_json(path: str, data: Any) -> None:
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(data, f, indent=2, default=_json_default)
+    os.replace(tmp, path)
+
+
+def read_json(path: str) -> Any:
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except FileNotFoundError:
+        raise CheckpointError(f"{path} does not exist: not a run directory written by train.py") from None
+    except json.JSONDecodeError as e:
+        raise CheckpointError(f"{path} is not valid JSON ({e}); the run directory is damaged") from None
+
+
+def _json_default(x):
+    if hasattr(x, "tolist"):
+        return x.tolist()
+    if isinstance(x, tuple):
+        return list(x)
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def abstract_like(tree: Any) -> Any:
+    """ShapeDtypeStructs (with shardings) of a concrete pytree."""
+    return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=getattr(x, "sharding", None)),
+                        tree)

@@ -1,0 +1,172 @@
+"""What `train.py` does with its flags: build Config, Hyper and the learner table, then `sweep.run`."""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import os
+from typing import Callable, List
+
+import numpy as np
+
+from sra import checkpoint as ckpt
+from sra import sweep
+from sra.config import Config, preset
+
+
+class UsageError(Exception):
+    pass
+
+
+def parse_seeds(text: str) -> List[int]:
+    text = str(text).strip()
+    try:
+        if "," in text:
+            seeds = [int(s) for s in text.split(",") if s.strip()]
+        else:
+            n = int(text)
+            if n < 1:
+                raise UsageError(f"--seeds must be >= 1 (a count) or a comma list of seeds, got {text!r}")
+            seeds = list(range(n))
+    except ValueError:
+        raise UsageError(f"--seeds must be a count like 5 or a list like 0,3,7; got {text!r}") from None
+    if any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise UsageError(f"seeds must be distinct non-negative integers, got {text!r}")
+    return seeds
+
+
+def parse_float_list(text: str, flag: str, integer: bool = False) -> List[float]:
+    """'a,b,c' or 'START:STOP:STEP' (STOP excluded)."""
+    text = str(text).strip()
+    try:
+        if ":" in text:
+            parts = [float(t) for t in text.split(":")]
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, step = parts
+            if step <= 0 or stop <= start:
+                raise UsageError(f"{flag} range {text!r} needs STEP > 0 and STOP > START")
+            values = list(np.arange(start, stop, step))
+        else:
+            values = [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise UsageError(f"{flag} must be a list like 0,4e5,8e5 or a range START:STOP:STEP; got {text!r}") from None
+    if not values:
+        raise UsageError(f"{flag} is empty: {text!r}")
+    if any(v < 0 for v in values):
+        raise UsageError(f"{flag} values must be >= 0, got {text!r}")
+    if integer:
+        values = [float(int(round(v))) for v in values]
+    return values
+
+
+def _config_from_args(args, parse_value: Callable, default_preset: str) -> Config:
+    overrides = {"env": args.env, "env_preset": args.env_preset}
+    env_overrides = []
+    for item in args.env_set:
+        if "=" not in item:
+            raise UsageError(f"--env-set expects FIELD=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        env_overrides.append((k.strip(), parse_value(v.strip())))
+    if env_overrides:
+        overrides["env_overrides"] = tuple(env_overrides)
+    for flag, field in (("steps", "total_steps"), ("envs_per_learner", "num_envs"),
+                        ("rollout_length", "rollout_length"), ("minibatch_size", "minibatch_size"),
+                        ("updates_per_chunk", "updates_per_chunk"), ("goals", "goals")):
+        value = getattr(args, flag, None)
+        if value is not None:
+            overrides[field] = value
+    return preset(args.preset or default_preset, **overrides)
+
+
+def main(args, parse_value: Callable) -> int:
+    if args.resume:
+        return _resume(args)
+    study = None
+    if args.sweep is not None:
+        from sweeps import SWEEPS
+        if args.sweep not in SWEEPS:
+            raise UsageError(f"unknown sweep {args.sweep!r}; valid sweeps: {', '.join(SWEEPS)}")
+        study = SWEEPS[args.sweep]
+        if args.steps is None:
+            args.steps = study.DEFAULTS["steps"]
+    config, base = _config_from_args(args, parse_value, study.DEFAULTS["preset"] if study else "cpu")
+    base = base.replace(entropy=np.float32(args.entropy), penalty=np.float32(args.penalty),
+                        onset=np.float32(args.onset))
+    if args.lr is not None:
+        base = base.replace(learning_rate=np.float32(args.lr))
+
+    if study is not None:
+        seeds = parse_seeds(args.seeds if args.seeds != "1" else study.DEFAULTS["seeds"])
+        onsets = (parse_float_list(args.onsets, "--onsets", integer=True) if args.onsets
+                  else list(study.DEFAULTS["onsets"]))
+        entropies = (parse_float_list(args.entropies, "--entropies") if args.entropies
+                     else list(study.DEFAULTS["entropies"]))
+        learners = sweep.grid(base, seeds, **study.axes(onsets, entropies))
+        name = study.NAME
+    else:
+        if args.onsets or args.entropies:
+            axes = {}
+            if args.onsets:
+                axes["onset"] = parse_float_list(args.onsets, "--onsets", integer=True)
+            if args.entropies:
+                axes["entropy"] = parse_float_list(args.entropies, "--entropies")
+            learners = sweep.grid(base, parse_seeds(args.seeds), **axes)
+        else:
+            learners = sweep.grid(base, parse_seeds(args.seeds))
+            learners.conditions[0]["name"] = sweep.condition_name(
+                {"onset": args.onset, "entropy": args.entropy})
+        name = config.env
+    run_dir = args.out or os.path.join(
+        "runs", f"{name}-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}")
+    every = args.checkpoint_every or max(config.buffer_size, config.total_steps // 10)
+    _describe(config, learners, run_dir)
+    result = sweep.run(config, learners, run_dir, checkpoint_every=every, stop_after_updates=args.stop_after,
+                       progress=not args.no_progress, log_format=args.log_format, tensorboard=args.tensorboard,
+                       extra={"sweep": study.NAME if study else None})
+    return _finish(result, analyse=study is not None and not args.no_analysis)
+
+
+def _resume(args) -> int:
+    run_dir = args.resume
+    spec = ckpt.read_json(os.path.join(run_dir, "config.json"))
+    config = Config.from_json(spec["config"])
+    learners = sweep.Learners.from_json(spec["learners"])
+    every = args.checkpoint_every or max(config.buffer_size, config.total_steps // 10)
+    print(f"resuming {run_dir}: {learners.size} learner(s), {config.total_steps:,} steps each")
+    result = sweep.run(config, learners, run_dir, resume=True, checkpoint_every=every,
+                       stop_after_updates=args.stop_after, progress=not args.no_progress,
+                       log_format=args.log_format, tensorboard=args.tensorboard)
+    return _finish(result, analyse=bool(spec.get("sweep")) and not args.no_analysis)
+
+
+def _describe(config: Config, learners: sweep.Learners, run_dir: str) -> None:
+    import jax
+    devs = jax.devices()
+    print(f"sra: {learners.size} learner(s) in {len(learners.conditions)} condition(s) x "
+          f"{config.num_envs} envs, {config.total_steps:,} learner steps each ({config.num_updates} updates "
+          f"of {config.buffer_size}), on {len(devs)} {devs[0].platform.upper()} device(s) -> {run_dir}")
+
+
+def _finish(result: sweep.Result, analyse: bool) -> int:
+    m = result.metrics
+    steps = int(m["learner_steps"][0, -1]) if m else 0
+    decisions = steps * result.learners.size
+    print(f"done: {steps:,} learner steps x {result.learners.size} learner(s) in {result.wall_seconds:.0f} s "
+          f"({decisions / max(result.wall_seconds, 1e-9):,.0f} decisions/s incl. compile "
+          f"{result.compile_seconds:.0f} s)")
+    if m:
+        touches = m["touches"]
+        first = np.nanmean(touches[:, : max(1, touches.shape[1] // 10)])
+        last = np.nanmean(touches[:, -max(1, touches.shape[1] // 10):])
+        print(f"touches per episode: first tenth {first:.2f} -> last tenth {last:.2f}")
+    if result.run_dir:
+        print(f"results in {result.run_dir}: config.json, metrics.npz (per learner), progress.csv, checkpoints/")
+        if analyse:
+            try:
+                from sra import analysis
+                report = analysis.analyse(result.run_dir)
+                print(f"report: {report}")
+            except Exception as e:  # the run is saved; the analysis can be rerun by hand
+                print(f"analysis failed ({type(e).__name__}: {e}); rerun: python -m sra.analysis {result.run_dir}")
+    return 0

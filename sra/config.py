@@ -1,0 +1,184 @@
+"""Static `Config` (fixes shapes and the compiled program) and traced `Hyper` (what a study varies).
+
+`make_train(config)` compiles one program per `Config`; every leaf of `Hyper` is a traced array, so
+`jax.vmap(train)(hypers, keys)` runs a whole grid of seeds × onsets × entropies × learning rates at once.
+Steps are counted as ML-Agents counted them: a learner's decisions summed over its parallel envs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from typing import Any, Dict, Optional, Tuple
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Static configuration: everything that fixes an array shape or the program's structure."""
+
+    env: str = "sequential_reacher"
+    """Registered env name (sra.envs.names())."""
+    env_preset: str = "paper"
+    """Env preset: 'paper' (the paper's text) or 'unity' (the original code's values)."""
+    env_overrides: Tuple[Tuple[str, Any], ...] = ()
+    """(field, value) pairs applied on top of the env preset, e.g. (('isi', 42),)."""
+    num_envs: int = 20
+    """Parallel envs per learner (one shared policy) [paper: 20 agents per Unity environment]."""
+    rollout_length: int = 1024
+    """Decisions per env per update: buffer = num_envs x rollout_length [ML-Agents buffer 20480]."""
+    minibatch_size: int = 512
+    """[ML-Agents batch_size]"""
+    num_epochs: int = 3
+    """Passes over the buffer per update [ML-Agents num_epoch]."""
+    total_steps: int = 6_000_000
+    """Learner steps to train (rounded up to whole updates) [paper analyses up to 6M]."""
+    schedule_steps: int = 20_000_000
+    """Learner steps over which lr, epsilon and beta decay linearly (ML-Agents max_steps) [code: 2e7]."""
+    hidden_sizes: Tuple[int, ...] = (128, 128)
+    """Hidden widths of both the actor and the critic MLP [ML-Agents: 2 x 128]."""
+    activation: str = "swish"
+    normalize_observations: bool = True
+    obs_clip: float = 5.0
+    """Normalised observations are clipped to +-obs_clip [ML-Agents]."""
+    action_clip: float = 3.0
+    """Sampled actions are clipped to +-action_clip and divided by it [ML-Agents 0.17]."""
+    max_grad_norm: Optional[float] = None
+    """Global-norm gradient clipping; None = off (ML-Agents 0.17 did not clip)."""
+    updates_per_chunk: int = 10
+    """Updates per jitted chunk of the host loop (progress, checkpoints happen between chunks)."""
+    goals: str = "none"
+    """Goal sampler for goal-conditioned envs: none | sagg | riac | uniform | fixed."""
+
+    @property
+    def buffer_size(self) -> int:
+        return self.num_envs * self.rollout_length
+
+    @property
+    def num_minibatches(self) -> int:
+        return self.buffer_size // self.minibatch_size
+
+    @property
+    def num_updates(self) -> int:
+        return int(math.ceil(self.total_steps / self.buffer_size))
+
+    def env_kwargs(self) -> Dict[str, Any]:
+        return dict(self.env_overrides)
+
+    def validate(self) -> "Config":
+        for name in ("num_envs", "rollout_length", "minibatch_size", "num_epochs", "total_steps",
+                     "schedule_steps", "updates_per_chunk"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if self.buffer_size % self.minibatch_size:
+            raise ValueError(
+                f"buffer num_envs x rollout_length = {self.num_envs} x {self.rollout_length} = "
+                f"{self.buffer_size} is not divisible by minibatch_size {self.minibatch_size}; valid "
+                f"minibatch sizes divide {self.buffer_size}")
+        if self.minibatch_size > self.buffer_size:
+            raise ValueError(f"minibatch_size {self.minibatch_size} exceeds the buffer {self.buffer_size}")
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"unknown activation {self.activation!r}; valid: {', '.join(ACTIVATIONS)}")
+        if not self.hidden_sizes or any(int(h) < 1 for h in self.hidden_sizes):
+            raise ValueError(f"hidden_sizes must be positive widths, got {self.hidden_sizes!r}")
+        if self.goals not in GOAL_SAMPLERS:
+            raise ValueError(f"unknown goal sampler {self.goals!r}; valid: {', '.join(GOAL_SAMPLERS)}")
+        from sra import envs  # local import: envs import nothing from here
+        envs.make_config(self.env, self.env_preset, **self.env_kwargs())
+        return self
+
+    def to_json(self) -> Dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data: Dict[str, Any]) -> "Config":
+        data = dict(data)
+        data["env_overrides"] = tuple((k, _tuplify(v)) for k, v in data.get("env_overrides", ()))
+        data["hidden_sizes"] = tuple(data.get("hidden_sizes", (128, 128)))
+        fields = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - fields)
+        if unknown:
+            raise ValueError(f"unknown Config field(s) {unknown}; valid: {sorted(fields)}")
+        return cls(**data)
+
+
+def _tuplify(v):
+    return tuple(_tuplify(x) for x in v) if isinstance(v, list) else v
+
+
+ACTIVATIONS = ("swish", "relu", "tanh", "elu")
+GOAL_SAMPLERS = ("none", "sagg", "riac", "uniform", "fixed")
+
+
+@struct.dataclass
+class Hyper:
+    """Traced hyperparameters of one learner. Every leaf may carry a leading sweep axis."""
+
+    learning_rate: jax.Array = 3e-4
+    """Initial Adam learning rate, decayed linearly to ~0 over schedule_steps [ML-Agents]."""
+    clip_eps: jax.Array = 0.2
+    """Initial PPO epsilon, decayed linearly to clip_eps_end [ML-Agents]."""
+    clip_eps_end: jax.Array = 0.1
+    entropy: jax.Array = 5e-3
+    """Initial entropy coefficient beta, decayed linearly to entropy_end [ML-Agents default 5e-3]."""
+    entropy_end: jax.Array = 1e-5
+    gamma: jax.Array = 0.995
+    gae_lambda: jax.Array = 0.95
+    value_coef: jax.Array = 0.5
+    onset: jax.Array = 0.0
+    """Learner step at which lesson 2 (the movement penalty) starts."""
+    penalty: jax.Array = 0.001
+    """Movement-penalty coefficient in lesson 2."""
+
+    @classmethod
+    def create(cls, **kwargs) -> "Hyper":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(kwargs) - names)
+        if unknown:
+            raise ValueError(f"unknown Hyper field(s) {unknown}; valid: {sorted(names)}")
+        values = {f.name: f.default for f in dataclasses.fields(cls)}
+        values.update(kwargs)
+        return cls(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
+
+    def to_json(self) -> Dict[str, Any]:
+        return {f.name: jax.device_get(getattr(self, f.name)).tolist() for f in dataclasses.fields(self)}
+
+
+def stack(hypers) -> Hyper:
+    """Stack a list of Hyper into one with a leading axis (for vmap)."""
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *hypers)
+
+
+# Presets: (Config overrides, Hyper overrides).
+PRESETS: Dict[str, Tuple[Dict[str, Any], Dict[str, Any]]] = {
+    # The paper's learner: ML-Agents 0.17 PPO as the Sequential-Reacher code configured it.
+    "mlagents": ({}, {}),
+    # Plain `python train.py`: the paper's learner and env, cut to a budget a 2-core CPU trains in minutes.
+    # Shorter rollouts (4x the updates per step) learn the task in fewer steps; touches per episode rise
+    # from ~2 (random) to ~7 in 3M steps (measured, CPU).
+    "cpu": ({"num_envs": 20, "rollout_length": 256, "minibatch_size": 512, "total_steps": 3_000_000,
+             "updates_per_chunk": 10}, {}),
+    # Many envs per learner, short rollouts: more parallel work per sequential step for GPUs.
+    "fast": ({"num_envs": 256, "rollout_length": 80, "minibatch_size": 2048, "num_epochs": 3,
+              "updates_per_chunk": 20}, {}),
+    # Tests: tiny everything.
+    "tiny": ({"num_envs": 4, "rollout_length": 32, "minibatch_size": 64, "num_epochs": 2,
+              "total_steps": 512, "hidden_sizes": (32, 32), "updates_per_chunk": 2}, {}),
+}
+
+
+def preset(name: str, **config_overrides) -> Tuple[Config, Hyper]:
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; valid presets: {', '.join(PRESETS)}")
+    c, h = PRESETS[name]
+    fields = {f.name for f in dataclasses.fields(Config)}
+    unknown = sorted(set(config_overrides) - fields)
+    if unknown:
+        raise ValueError(f"unknown Config field(s) {unknown}; valid: {sorted(fields)}")
+    cfg = Config(**{**c, **config_overrides}).validate()
+    return cfg, Hyper.create(**h)

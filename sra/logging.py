@@ -1,0 +1,163 @@
+"""Progress bar, per-update metric files and optional TensorBoard for the host loop.
+
+Files in a run directory:
+    metrics.npz    every learner's per-update metrics, columnar: {name: [L, U]}, plus `learner_steps` [U]
+                   and the learner table (`condition`, `seed`, `onset`, `entropy`, `penalty`) [L]
+    progress.csv   one row per (update, condition): the condition's mean over its learners
+    progress.jsonl the same rows as JSON objects
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import sys
+import time
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+try:
+    from tqdm.auto import tqdm
+except ImportError:  # tqdm is a dependency; keep the loop usable without it
+    tqdm = None
+
+
+class MetricsLog:
+    """Accumulates [L, U] metric columns and writes them (atomically) after every chunk."""
+
+    def __init__(self, run_dir: str, learner_table: Dict[str, np.ndarray], condition_names: Sequence[str],
+                 fmt: str = "csv", tensorboard: bool = False):
+        self.run_dir = run_dir
+        self.table = learner_table
+        self.names = list(condition_names)
+        self.fmt = fmt
+        self.columns: Dict[str, List[np.ndarray]] = {}
+        self._tb = None
+        if tensorboard:
+            try:
+                from tensorboardX import SummaryWriter
+            except ImportError as e:
+                raise RuntimeError("--tensorboard needs tensorboardX (pip install tensorboardX)") from e
+            self._tb = SummaryWriter(os.path.join(run_dir, "tensorboard"))
+
+    @property
+    def num_updates(self) -> int:
+        return sum(c.shape[1] for c in self.columns.get("learner_steps", []))
+
+    def load(self, num_updates: int) -> None:
+        """Resume: keep the first `num_updates` columns of an existing metrics.npz."""
+        path = os.path.join(self.run_dir, "metrics.npz")
+        if not os.path.exists(path):
+            return
+        with np.load(path) as data:
+            for k in data.files:
+                if data[k].ndim == 2:
+                    self.columns[k] = [data[k][:, :num_updates]]
+        for name in ("progress.csv", "progress.jsonl"):
+            self._truncate_rows(os.path.join(self.run_dir, name), num_updates)
+
+    def append(self, chunk: Dict[str, np.ndarray]) -> None:
+        """chunk: {name: [L, n]} for n new updates."""
+        start = self.num_updates
+        for k, v in chunk.items():
+            self.columns.setdefault(k, []).append(np.asarray(v, np.float32))
+        self._write_rows(chunk, start)
+        self._write_npz()
+
+    def arrays(self) -> Dict[str, np.ndarray]:
+        return {k: np.concatenate(v, axis=1) for k, v in self.columns.items()}
+
+    def condition_means(self, chunk: Dict[str, np.ndarray], key: str) -> Dict[str, float]:
+        cond = self.table["condition"]
+        out = {}
+        for i, name in enumerate(self.names):
+            vals = chunk[key][cond == i]
+            out[name] = float(np.nanmean(vals)) if np.isfinite(vals).any() else float("nan")
+        return out
+
+    def _write_npz(self) -> None:
+        arrays = self.arrays()
+        steps = arrays["learner_steps"][0].astype(np.int64)
+        out = {k: v for k, v in arrays.items() if k != "learner_steps"}
+        out.update({k: np.asarray(v) for k, v in self.table.items()})
+        path = os.path.join(self.run_dir, "metrics.npz")
+        tmp = path + ".tmp.npz"
+        np.savez_compressed(tmp, learner_steps=steps, **out)
+        os.replace(tmp, path)
+
+    def _write_rows(self, chunk: Dict[str, np.ndarray], start: int) -> None:
+        cond = self.table["condition"]
+        keys = sorted(chunk)
+        n = next(iter(chunk.values())).shape[1]
+        rows = []
+        for j in range(n):
+            for i, name in enumerate(self.names):
+                sel = cond == i
+                row = {"update": start + j + 1, "condition": name}
+                for k in keys:
+                    v = chunk[k][sel, j]
+                    row[k] = float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
+                rows.append(row)
+        csv_path = os.path.join(self.run_dir, "progress.csv")
+        new = not os.path.exists(csv_path)
+        if self.fmt in ("csv", "both"):
+            with open(csv_path, "a", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=["update", "condition"] + keys)
+                if new:
+                    w.writeheader()
+                w.writerows(rows)
+        if self.fmt in ("jsonl", "both"):
+            with open(os.path.join(self.run_dir, "progress.jsonl"), "a") as f:
+                for row in rows:
+                    f.write(json.dumps(row) + "\n")
+        if self._tb is not None:
+            for row in rows:
+                step = int(row["learner_steps"])
+                for k in keys:
+                    self._tb.add_scalar(f"{row['condition']}/{k}", row[k], step)
+            self._tb.flush()
+
+    @staticmethod
+    def _truncate_rows(path: str, num_updates: int) -> None:
+        if not os.path.exists(path):
+            return
+        with open(path) as f:
+            lines = f.readlines()
+        if path.endswith(".csv"):
+            keep = lines[:1] + [ln for ln in lines[1:] if int(ln.split(",", 1)[0]) <= num_updates]
+        else:
+            keep = [ln for ln in lines if json.loads(ln)["update"] <= num_updates]
+        with open(path, "w") as f:
+            f.writelines(keep)
+
+
+class Progress:
+    """A progress bar over learner steps with decisions/s (summed over learners) and ETA."""
+
+    def __init__(self, total_updates: int, done_updates: int, decisions_per_update: int, enabled: bool = True):
+        self.decisions_per_update = decisions_per_update
+        self.t0 = time.time()
+        self.start = done_updates
+        self.enabled = enabled and tqdm is not None
+        self.bar = None
+        if self.enabled:
+            self.bar = tqdm(total=total_updates, initial=done_updates, unit="upd", dynamic_ncols=True,
+                            file=sys.stderr, smoothing=0.3)
+
+    def update(self, n: int, done: int, summary: str) -> None:
+        elapsed = max(time.time() - self.t0, 1e-9)
+        rate = (done - self.start) * self.decisions_per_update / elapsed
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"{rate:,.0f} dec/s {summary}", refresh=False)
+            self.bar.update(n)
+        else:
+            print(f"update {done}: {rate:,.0f} dec/s {summary}", flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def write(self, msg: str) -> None:
+        (self.bar.write if self.bar is not None else print)(msg)

@@ -1,0 +1,242 @@
+"""PPO as ML-Agents 0.17 ran it, as pure functions: networks, GAE, loss, one update.
+
+Knows nothing about envs. Shapes: T rollout length, B envs of one learner, O observation size, A actions.
+ML-Agents details kept: separate actor and critic MLPs (2 x 128, swish), a Gaussian policy with a
+state-independent log-std (init 0) and a small-init mean layer, sampled actions clipped to [-3, 3] / 3 for
+the env (log-probs of the unclipped sample), value loss clipped with the same epsilon as the policy,
+loss = policy + 0.5 value - beta entropy, advantages normalised over the whole update buffer, linear decay
+of lr, epsilon and beta over `schedule_steps` learner steps.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Dict, NamedTuple, Sequence, Tuple
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import optax
+from brax.training.acme import running_statistics, specs
+from flax import struct
+
+from sra.config import Config, Hyper
+
+_ACT: Dict[str, Callable] = {"swish": nn.swish, "relu": nn.relu, "tanh": nn.tanh, "elu": nn.elu}
+_LOG_2PI_E = float(jnp.log(2 * jnp.pi * jnp.e))
+
+
+class MLP(nn.Module):
+    hidden_sizes: Sequence[int]
+    out_size: int
+    activation: str = "swish"
+    out_scale: float = 1.0
+
+    @nn.compact
+    def __call__(self, x):
+        act = _ACT[self.activation]
+        for h in self.hidden_sizes:
+            x = act(nn.Dense(h, kernel_init=nn.initializers.variance_scaling(1.0, "fan_in", "truncated_normal"))(x))
+        return nn.Dense(self.out_size,
+                        kernel_init=nn.initializers.variance_scaling(self.out_scale, "fan_in", "truncated_normal"))(x)
+
+
+class Actor(nn.Module):
+    """Gaussian policy: mean from an MLP, log-std a free parameter (state-independent)."""
+
+    hidden_sizes: Sequence[int]
+    action_size: int
+    activation: str = "swish"
+
+    @nn.compact
+    def __call__(self, obs):
+        # ML-Agents initialises the mean layer with kernel scale 0.01: near-zero actions at the start.
+        mean = MLP(self.hidden_sizes, self.action_size, self.activation, out_scale=0.01)(obs)
+        log_std = self.param("log_std", nn.initializers.zeros, (self.action_size,))
+        return mean, jnp.broadcast_to(log_std, mean.shape)
+
+
+class Critic(nn.Module):
+    hidden_sizes: Sequence[int]
+    activation: str = "swish"
+
+    @nn.compact
+    def __call__(self, obs):
+        return MLP(self.hidden_sizes, 1, self.activation)(obs)[..., 0]
+
+
+@struct.dataclass
+class Params:
+    actor: Any
+    critic: Any
+
+
+@struct.dataclass
+class Learner:
+    """Everything PPO updates: parameters, optimiser state, observation normaliser."""
+
+    params: Params
+    opt_state: Any
+    normalizer: running_statistics.RunningStatisticsState
+
+
+class Networks(NamedTuple):
+    actor: Actor
+    critic: Critic
+    optimizer: optax.GradientTransformation
+    config: Config
+
+
+def make_networks(config: Config, action_size: int) -> Networks:
+    actor = Actor(tuple(config.hidden_sizes), action_size, config.activation)
+    critic = Critic(tuple(config.hidden_sizes), config.activation)
+    # Adam's direction only: the step size comes from the lr schedule of a traced hyperparameter.
+    adam = optax.scale_by_adam(eps=1e-8)
+    optimizer = adam if config.max_grad_norm is None else optax.chain(
+        optax.clip_by_global_norm(config.max_grad_norm), adam)
+    return Networks(actor, critic, optimizer, config)
+
+
+def init_learner(nets: Networks, key: jax.Array, obs_size: int) -> Learner:
+    ka, kc = jax.random.split(key)
+    dummy = jnp.zeros((1, obs_size), jnp.float32)
+    params = Params(nets.actor.init(ka, dummy), nets.critic.init(kc, dummy))
+    normalizer = running_statistics.init_state(specs.Array((obs_size,), jnp.float32))
+    return Learner(params, nets.optimizer.init(params), normalizer)
+
+
+def normalize(nets: Networks, learner: Learner, obs: jax.Array) -> jax.Array:
+    if not nets.config.normalize_observations:
+        return obs
+    return running_statistics.normalize(obs, learner.normalizer, max_abs_value=nets.config.obs_clip)
+
+
+def policy(nets: Networks, params: Params, norm_obs: jax.Array):
+    """(mean, log_std) of the Gaussian, each [..., A]."""
+    return nets.actor.apply(params.actor, norm_obs)
+
+
+def value(nets: Networks, params: Params, norm_obs: jax.Array) -> jax.Array:
+    return nets.critic.apply(params.critic, norm_obs)
+
+
+def gaussian_log_prob(x, mean, log_std):
+    """Sum over the action dims: [..., A] -> [...]."""
+    z = (x - mean) * jnp.exp(-log_std)
+    return jnp.sum(-0.5 * z * z - log_std - 0.5 * jnp.log(2 * jnp.pi), axis=-1)
+
+
+def gaussian_entropy(log_std):
+    """Mean entropy per action dim, as ML-Agents reports and weights it: [..., A] -> [...]."""
+    return jnp.mean(0.5 * _LOG_2PI_E + log_std, axis=-1)
+
+
+def sample_action(nets: Networks, params: Params, norm_obs, key):
+    """Returns (raw sample [.., A] for the log-prob, env action clipped to [-1, 1], log-prob [..])."""
+    mean, log_std = policy(nets, params, norm_obs)
+    raw = mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
+    clip = nets.config.action_clip
+    return raw, jnp.clip(raw, -clip, clip) / clip, gaussian_log_prob(raw, mean, log_std)
+
+
+def deterministic_action(nets: Networks, params: Params, norm_obs):
+    mean, _ = policy(nets, params, norm_obs)
+    clip = nets.config.action_clip
+    return jnp.clip(mean, -clip, clip) / clip
+
+
+def compute_gae(rewards, values, next_values, dones, terminations, gamma, lam):
+    """Generalised advantage estimation as a reverse scan.
+
+    Args:
+      rewards, values, dones, terminations: [T, B]. `dones` ends the recursion (episode boundary);
+        `terminations` (a subset of dones) also stops bootstrapping.
+      next_values: [T, B], V(s_{t+1}): on truncated steps the value of the episode's final observation
+        (before the auto-reset), so a time limit bootstraps instead of looking like a terminal state.
+      gamma, lam: scalars (traced).
+    Returns:
+      advantages [T, B], returns (advantages + values) [T, B].
+    """
+    deltas = rewards + gamma * (1.0 - terminations) * next_values - values
+
+    def body(acc, xs):
+        delta, done = xs
+        acc = delta + gamma * lam * (1.0 - done) * acc
+        return acc, acc
+
+    _, adv = jax.lax.scan(body, jnp.zeros_like(deltas[0]), (deltas, dones), reverse=True)
+    return adv, adv + values
+
+
+class Batch(NamedTuple):
+    """One update's data, flattened to [N] samples (N = T x B)."""
+
+    obs: jax.Array         # [N, O] raw observations
+    raw_actions: jax.Array  # [N, A]
+    log_probs: jax.Array   # [N]
+    values: jax.Array      # [N]
+    advantages: jax.Array  # [N]
+    returns: jax.Array     # [N]
+
+
+def schedules(config: Config, hyper: Hyper, learner_steps) -> Dict[str, jax.Array]:
+    """ML-Agents' linear decays of lr (to 1e-10), epsilon and beta over schedule_steps learner steps."""
+    n = config.schedule_steps
+    return {
+        "learning_rate": optax.linear_schedule(hyper.learning_rate, 1e-10, n)(learner_steps),
+        "clip_eps": optax.linear_schedule(hyper.clip_eps, hyper.clip_eps_end, n)(learner_steps),
+        "entropy_coef": optax.linear_schedule(hyper.entropy, hyper.entropy_end, n)(learner_steps),
+    }
+
+
+def loss_fn(params: Params, nets: Networks, learner: Learner, mb: Batch, clip_eps, entropy_coef, value_coef):
+    norm_obs = normalize(nets, learner, mb.obs)
+    mean, log_std = policy(nets, params, norm_obs)
+    log_probs = gaussian_log_prob(mb.raw_actions, mean, log_std)
+    ratio = jnp.exp(log_probs - mb.log_probs)
+    clipped = jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps)
+    policy_loss = -jnp.mean(jnp.minimum(ratio * mb.advantages, clipped * mb.advantages))
+
+    v = value(nets, params, norm_obs)
+    v_clipped = mb.values + jnp.clip(v - mb.values, -clip_eps, clip_eps)
+    value_loss = jnp.mean(jnp.maximum((mb.returns - v) ** 2, (mb.returns - v_clipped) ** 2))
+
+    entropy = jnp.mean(gaussian_entropy(log_std))
+    total = policy_loss + value_coef * value_loss - entropy_coef * entropy
+    log_ratio = log_probs - mb.log_probs
+    stats = {
+        "policy_loss": policy_loss,
+        "value_loss": value_loss,
+        "policy_entropy": entropy,
+        "approx_kl": jnp.mean((ratio - 1.0) - log_ratio),
+        "clip_fraction": jnp.mean((jnp.abs(ratio - 1.0) > clip_eps).astype(jnp.float32)),
+    }
+    return total, stats
+
+
+def update(nets: Networks, learner: Learner, batch: Batch, hyper: Hyper, learner_steps, key):
+    """num_epochs passes of shuffled minibatches over `batch` ([N] samples). Returns (learner, stats)."""
+    cfg = nets.config
+    sched = schedules(cfg, hyper, learner_steps)
+    adv = batch.advantages
+    batch = batch._replace(advantages=(adv - adv.mean()) / (adv.std() + 1e-8))
+    lr = sched["learning_rate"]
+    grad_fn = jax.grad(loss_fn, has_aux=True)
+    n_mb = cfg.num_minibatches
+
+    def minibatch_step(learner: Learner, mb: Batch):
+        grads, stats = grad_fn(learner.params, nets, learner, mb, sched["clip_eps"], sched["entropy_coef"],
+                               hyper.value_coef)
+        direction, opt_state = nets.optimizer.update(grads, learner.opt_state, learner.params)
+        params = optax.apply_updates(learner.params, jax.tree.map(lambda d: -lr * d, direction))
+        return learner.replace(params=params, opt_state=opt_state), stats
+
+    def epoch(learner: Learner, k):
+        perm = jax.random.permutation(k, cfg.buffer_size)
+        shuffled = jax.tree.map(
+            lambda x: jnp.take(x, perm, axis=0).reshape((n_mb, cfg.minibatch_size) + x.shape[1:]), batch)
+        return jax.lax.scan(minibatch_step, learner, shuffled)
+
+    learner, stats = jax.lax.scan(epoch, learner, jax.random.split(key, cfg.num_epochs))
+    stats = jax.tree.map(jnp.mean, stats)
+    stats.update(sched)
+    return learner, stats

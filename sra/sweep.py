@@ -1,0 +1,275 @@
+"""Run many learners as one program: the grid of traced `Hyper` leaves × seeds, sharded, chunked, saved.
+
+`grid(...)` builds a `Learners` table (one row per learner: its condition, seed and hyperparameters);
+`run(config, learners, run_dir)` is the host loop used by `train.py` for single runs (a table of one) and
+for sweeps alike: `jit(vmap(init))` once, then `jit(vmap(run_chunk))` over chunks of updates, with the
+learner axis sharded over every local device (no collective ever crosses it). Between chunks it shows
+progress (per-condition mean return), appends the metrics, checks for NaNs and checkpoints the whole
+sweep state; `run(..., resume=True)` continues from the newest checkpoint and gives the same result as
+never stopping.
+
+A learner's key is `PRNGKey(seed)` whatever its condition (common random numbers across conditions), so
+seed s of any sweep equals a single run with `--seed s` and the same hyperparameters.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import os
+import time
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from sra import checkpoint as ckpt
+from sra.config import Config, Hyper
+from sra.logging import MetricsLog, Progress
+from sra.loop import cached_trainer
+
+
+class TrainingError(RuntimeError):
+    pass
+
+
+@dataclasses.dataclass
+class Learners:
+    """The learner table: row i is learner i."""
+
+    conditions: List[Dict[str, Any]]  # one dict per condition: name + the Hyper fields it sets
+    condition: np.ndarray              # [L] int index into conditions
+    seed: np.ndarray                   # [L] int
+    hyper: Hyper                       # leaves [L]
+
+    @property
+    def size(self) -> int:
+        return int(self.seed.shape[0])
+
+    def keys(self) -> jax.Array:
+        return jax.vmap(jax.random.PRNGKey)(jnp.asarray(self.seed, jnp.uint32))
+
+    def table(self) -> Dict[str, np.ndarray]:
+        h = jax.device_get(self.hyper)
+        return {"condition": self.condition.astype(np.int32), "seed": self.seed.astype(np.int32),
+                "onset": np.asarray(h.onset, np.float64), "entropy": np.asarray(h.entropy, np.float64),
+                "penalty": np.asarray(h.penalty, np.float64)}
+
+    def to_json(self) -> Dict[str, Any]:
+        return {"conditions": self.conditions, "condition": self.condition.tolist(), "seed": self.seed.tolist(),
+                "hyper": self.hyper.to_json()}
+
+    @classmethod
+    def from_json(cls, data: Dict[str, Any]) -> "Learners":
+        return cls(data["conditions"], np.asarray(data["condition"], np.int32), np.asarray(data["seed"], np.int64),
+                   Hyper(**{k: jnp.asarray(v, jnp.float32) for k, v in data["hyper"].items()}))
+
+
+def _fmt_steps(x: float) -> str:
+    x = float(x)
+    if x >= 1e6 and x % 1e5 == 0:
+        return f"{x / 1e6:g}M"
+    if x >= 1e3 and x % 100 == 0:
+        return f"{x / 1e3:g}K"
+    return f"{x:g}"
+
+
+def condition_name(values: Dict[str, Any]) -> str:
+    parts = []
+    for k, v in values.items():
+        if k == "onset":
+            parts.append(f"onset {_fmt_steps(v)}")
+        elif k == "entropy":
+            parts.append(f"beta={v:g}")
+        else:
+            parts.append(f"{k}={v:g}")
+    return ", ".join(parts) or "default"
+
+
+def grid(base: Hyper, seeds: Sequence[int], **axes: Sequence[float]) -> Learners:
+    """All combinations of `axes` (Hyper field -> values) × `seeds`, condition-major."""
+    names = {f.name for f in dataclasses.fields(Hyper)}
+    unknown = sorted(set(axes) - names)
+    if unknown:
+        raise ValueError(f"unknown Hyper field(s) {unknown} in the sweep grid; valid: {sorted(names)}")
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("a sweep needs at least one seed")
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be distinct, got {seeds}")
+    keys = list(axes)
+    combos = list(itertools.product(*[list(axes[k]) for k in keys])) or [()]
+    conditions, hypers, cond_idx, seed_col = [], [], [], []
+    for ci, combo in enumerate(combos):
+        values = {k: float(v) for k, v in zip(keys, combo)}
+        conditions.append({"name": condition_name(values), **values})
+        for s in seeds:
+            hypers.append(base.replace(**{k: jnp.float32(v) for k, v in values.items()}))
+            cond_idx.append(ci)
+            seed_col.append(s)
+    stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *hypers)
+    return Learners(conditions, np.asarray(cond_idx, np.int32), np.asarray(seed_col, np.int64), stacked)
+
+
+def single(hyper: Hyper, seed: int) -> Learners:
+    return grid(hyper, [seed])
+
+
+# ---------------------------------------------------------------------------------------------- execution
+def _mesh_sharding() -> Tuple[NamedSharding, int]:
+    devices = np.asarray(jax.devices())
+    mesh = Mesh(devices, ("learners",))
+    return NamedSharding(mesh, PartitionSpec("learners")), len(devices)
+
+
+def _pad(tree, size: int):
+    """Pad the leading learner axis to `size` by repeating the last learner (its results are dropped)."""
+    def pad(x):
+        n = x.shape[0]
+        if n == size:
+            return x
+        return jnp.concatenate([x, jnp.repeat(x[-1:], size - n, axis=0)], axis=0)
+    return jax.tree.map(pad, tree)
+
+
+@dataclasses.dataclass
+class Programs:
+    """The compiled functions of a run: init and one chunk, vmapped over (padded) learners and sharded."""
+
+    init: Any
+    chunk: Any
+    sharding: NamedSharding
+    padded: int
+
+
+def compile_programs(config: Config, num_learners: int, sharded: bool = True) -> Programs:
+    trainer = cached_trainer(config)
+    sharding, n_dev = _mesh_sharding()
+    if not sharded:
+        n_dev = 1
+        sharding = NamedSharding(Mesh(np.asarray(jax.devices()[:1]), ("learners",)), PartitionSpec("learners"))
+    padded = int(math.ceil(num_learners / n_dev) * n_dev)
+    init = jax.jit(jax.vmap(trainer.init), out_shardings=sharding)
+    chunk = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, 0, None)), static_argnums=2,
+                    out_shardings=sharding, donate_argnums=0)
+    return Programs(init, chunk, sharding, padded)
+
+
+@dataclasses.dataclass
+class Result:
+    run_dir: Optional[str]
+    metrics: Dict[str, np.ndarray]  # {name: [L, U]}
+    state: Any                      # stacked TrainState (padded learners included)
+    learners: Learners
+    config: Config
+    wall_seconds: float
+    compile_seconds: float
+
+
+def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, resume: bool = False,
+        checkpoint_every: Optional[int] = None, stop_after_updates: Optional[int] = None,
+        progress: bool = True, log_format: str = "csv", tensorboard: bool = False,
+        sharded: bool = True, summary_freq: int = 50_000, extra: Optional[Dict[str, Any]] = None) -> Result:
+    """Train every learner of `learners` for `config.total_steps`, as one sharded program.
+
+    checkpoint_every: learner steps between checkpoints (rounded to whole chunks); None = end only.
+    stop_after_updates: stop (with a checkpoint) once this many updates are done — for tests of resume.
+    """
+    config = config.validate()
+    programs = compile_programs(config, learners.size, sharded)
+    hyper = jax.device_put(_pad(learners.hyper, programs.padded), programs.sharding)
+    keys = jax.device_put(_pad(learners.keys(), programs.padded), programs.sharding)
+
+    saver = None
+    if run_dir is not None:
+        os.makedirs(run_dir, exist_ok=True)
+        spec = {"config": config.to_json(), "steps": config.total_steps, "summary_freq": summary_freq,
+                "num_updates": config.num_updates, "buffer_size": config.buffer_size,
+                "conditions": learners.conditions, "learners": learners.to_json(), **(extra or {})}
+        spec_path = os.path.join(run_dir, "config.json")
+        if not resume:
+            if os.path.exists(spec_path) or os.path.exists(os.path.join(run_dir, "checkpoints")):
+                raise TrainingError(f"{run_dir} already holds a run; pass --resume {run_dir} to continue it "
+                                    "or choose another --out (nothing was overwritten)")
+            ckpt.write_json(spec_path, spec)
+        saver = ckpt.Checkpointer(run_dir)
+    log = MetricsLog(run_dir, learners.table(), [c["name"] for c in learners.conditions], log_format,
+                     tensorboard) if run_dir else None
+
+    t0 = time.time()
+    state = programs.init(hyper, keys)
+    jax.block_until_ready(state)
+    done = 0
+    if resume:
+        if saver is None:
+            raise TrainingError("resume needs a run directory")
+        latest = saver.latest()
+        if latest is None:
+            raise TrainingError(f"nothing to resume in {run_dir}: no checkpoint under {run_dir}/checkpoints")
+        state = saver.restore(ckpt.abstract_like(state), latest)
+        done = int(latest)
+        log.load(done)
+    compile_s = 0.0
+    chunk_n = config.updates_per_chunk
+    total = config.num_updates
+    every = None if checkpoint_every is None else max(1, math.ceil(checkpoint_every / config.buffer_size))
+    last_saved = done
+    bar = Progress(total, done, config.buffer_size * learners.size, enabled=progress)
+    collected: List[Dict[str, np.ndarray]] = []
+    try:
+        while done < total:
+            # Chunks start at multiples of updates_per_chunk, so a resumed run replays the same schedule.
+            n = min(chunk_n - done % chunk_n, total - done)
+            tc = time.time()
+            state, metrics = programs.chunk(state, hyper, n)
+            metrics = {k: np.asarray(v)[: learners.size] for k, v in jax.device_get(metrics).items()}
+            if compile_s == 0.0:
+                compile_s = time.time() - tc
+            _check_finite(metrics, learners, done)
+            done += n
+            collected.append(metrics)
+            summary = ""
+            if log is not None:
+                log.append(metrics)
+                means = log.condition_means(metrics, "return")
+                summary = _progress_summary(means)
+            bar.update(n, done, summary)
+            stop = stop_after_updates is not None and done >= stop_after_updates
+            if saver is not None and (done == total or stop or (every and done - last_saved >= every)):
+                saver.save(done, state)
+                last_saved = done
+            if stop:
+                break
+    finally:
+        bar.close()
+        if saver is not None:
+            saver.close()
+    jax.block_until_ready(state)
+    wall = time.time() - t0
+    arrays = log.arrays() if log is not None else {
+        k: np.concatenate([c[k] for c in collected], axis=1) for k in (collected[0] if collected else {})}
+    return Result(run_dir, arrays, state, learners, config, wall, compile_s)
+
+
+def _progress_summary(means: Dict[str, float]) -> str:
+    if len(means) <= 4:
+        return " ".join(f"[{k}] R={v:.2f}" for k, v in means.items())
+    vals = np.asarray([v for v in means.values()])
+    if not np.isfinite(vals).any():
+        return "R=nan"
+    return f"R over {len(means)} conditions: min {np.nanmin(vals):.2f} mean {np.nanmean(vals):.2f} max {np.nanmax(vals):.2f}"
+
+
+def _check_finite(metrics: Dict[str, np.ndarray], learners: Learners, done: int) -> None:
+    for key, what in (("nonfinite_loss", "the PPO loss"), ("nonfinite_env", "the physics")):
+        bad = np.argwhere(metrics[key] > 0)
+        if bad.size:
+            i, j = bad[0]
+            cond = learners.conditions[int(learners.condition[i])]["name"]
+            raise TrainingError(
+                f"NaN/inf in {what} of learner {int(i)} (condition '{cond}', seed {int(learners.seed[i])}) "
+                f"at update {done + int(j) + 1}; stopped before checkpointing it, so the last checkpoint "
+                "is intact. Lower the learning rate or check the env config.")
