@@ -74,7 +74,7 @@ def _unsaveable(saved: dict, abstract_state: Any) -> Any:
     out = []
     for i, x in enumerate(leaves):
         key = f"{i:05d}"
-        out.append(saved[key] if key in saved else jnp.zeros(x.shape, x.dtype))
+        out.append(saved[key] if key in saved else jax.device_put(jnp.zeros(x.shape, x.dtype), x.sharding))
     return jax.tree.unflatten(treedef, out)
 
 

@@ -122,7 +122,7 @@ def main(args, parse_value: Callable) -> int:
     every = args.checkpoint_every or max(config.buffer_size, config.total_steps // 10)
     _describe(config, learners, run_dir)
     result = sweep.run(config, learners, run_dir, checkpoint_every=every, stop_after_updates=args.stop_after,
-                       progress=not args.no_progress, log_format=args.log_format, tensorboard=args.tensorboard,
+                       progress="lines" if args.no_progress else "bar", log_format=args.log_format, tensorboard=args.tensorboard,
                        extra={"sweep": study.NAME if study else None})
     return _finish(result, analyse=study is not None and not args.no_analysis)
 
@@ -135,7 +135,7 @@ def _resume(args) -> int:
     every = args.checkpoint_every or max(config.buffer_size, config.total_steps // 10)
     print(f"resuming {run_dir}: {learners.size} learner(s), {config.total_steps:,} steps each")
     result = sweep.run(config, learners, run_dir, resume=True, checkpoint_every=every,
-                       stop_after_updates=args.stop_after, progress=not args.no_progress,
+                       stop_after_updates=args.stop_after, progress="lines" if args.no_progress else "bar",
                        log_format=args.log_format, tensorboard=args.tensorboard)
     return _finish(result, analyse=bool(spec.get("sweep")) and not args.no_analysis)
 

@@ -51,10 +51,13 @@ class MetricsLog:
         path = os.path.join(self.run_dir, "metrics.npz")
         if not os.path.exists(path):
             return
+        learners = len(self.table["seed"])
         with np.load(path) as data:
             for k in data.files:
                 if data[k].ndim == 2:
                     self.columns[k] = [data[k][:, :num_updates]]
+            steps = data["learner_steps"][:num_updates].astype(np.float32)
+            self.columns["learner_steps"] = [np.broadcast_to(steps, (learners, steps.shape[0])).copy()]
         for name in ("progress.csv", "progress.jsonl"):
             self._truncate_rows(os.path.join(self.run_dir, name), num_updates)
 
@@ -136,13 +139,15 @@ class MetricsLog:
 class Progress:
     """A progress bar over learner steps with decisions/s (summed over learners) and ETA."""
 
-    def __init__(self, total_updates: int, done_updates: int, decisions_per_update: int, enabled: bool = True):
+    def __init__(self, total_updates: int, done_updates: int, decisions_per_update: int, mode="bar"):
+        """mode: 'bar' (tqdm), 'lines' (a plain line per chunk, for logs) or False (silent)."""
         self.decisions_per_update = decisions_per_update
         self.t0 = time.time()
         self.start = done_updates
-        self.enabled = enabled and tqdm is not None
+        self.total = total_updates
+        self.mode = "lines" if mode == "bar" and tqdm is None else mode
         self.bar = None
-        if self.enabled:
+        if self.mode == "bar":
             self.bar = tqdm(total=total_updates, initial=done_updates, unit="upd", dynamic_ncols=True,
                             file=sys.stderr, smoothing=0.3)
 
@@ -152,12 +157,11 @@ class Progress:
         if self.bar is not None:
             self.bar.set_postfix_str(f"{rate:,.0f} dec/s {summary}", refresh=False)
             self.bar.update(n)
-        else:
-            print(f"update {done}: {rate:,.0f} dec/s {summary}", flush=True)
+        elif self.mode == "lines":
+            left = (self.total - done) * (elapsed / max(done - self.start, 1))
+            print(f"update {done}/{self.total}: {rate:,.0f} decisions/s, ETA {left:,.0f} s {summary}", flush=True)
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
 
-    def write(self, msg: str) -> None:
-        (self.bar.write if self.bar is not None else print)(msg)

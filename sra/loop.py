@@ -79,7 +79,10 @@ def make_train(config: Config) -> Trainer:
         k_net, k_env, k_run = jax.random.split(key, 3)
         learner = ppo.init_learner(nets, k_net, obs_size)
         env_state = batched.reset(jax.random.split(k_env, num_envs))
-        return TrainState(learner, env_state, k_run, jnp.int32(0), jnp.int32(0))
+        state = TrainState(learner, env_state, k_run, jnp.int32(0), jnp.int32(0))
+        # No weak-typed leaves (brax's normaliser has one): a restored checkpoint then has exactly the
+        # types of a fresh state and reuses the compiled program.
+        return jax.tree.map(lambda x: jnp.asarray(x).astype(jnp.asarray(x).dtype), state)
 
     def rollout(learner: ppo.Learner, env_state: State, key, steps, hyper: Hyper):
         def step(carry, _):

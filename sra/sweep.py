@@ -15,6 +15,7 @@ seed s of any sweep equals a single run with `--seed s` and the same hyperparame
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 import os
@@ -146,12 +147,18 @@ class Programs:
 
 
 def compile_programs(config: Config, num_learners: int, sharded: bool = True) -> Programs:
+    """The jitted programs for `num_learners` (padded to a multiple of the device count). Cached, so runs
+    of the same config and size in one process share their compiled executables."""
+    n_dev = len(jax.devices()) if sharded else 1
+    return _programs(config, int(math.ceil(num_learners / n_dev) * n_dev), sharded)
+
+
+@functools.lru_cache(maxsize=16)
+def _programs(config: Config, padded: int, sharded: bool) -> Programs:
     trainer = cached_trainer(config)
-    sharding, n_dev = _mesh_sharding()
+    sharding, _ = _mesh_sharding()
     if not sharded:
-        n_dev = 1
         sharding = NamedSharding(Mesh(np.asarray(jax.devices()[:1]), ("learners",)), PartitionSpec("learners"))
-    padded = int(math.ceil(num_learners / n_dev) * n_dev)
     init = jax.jit(jax.vmap(trainer.init), out_shardings=sharding)
     chunk = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, 0, None)), static_argnums=2,
                     out_shardings=sharding, donate_argnums=0)
@@ -171,12 +178,13 @@ class Result:
 
 def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, resume: bool = False,
         checkpoint_every: Optional[int] = None, stop_after_updates: Optional[int] = None,
-        progress: bool = True, log_format: str = "csv", tensorboard: bool = False,
+        progress="bar", log_format: str = "csv", tensorboard: bool = False,
         sharded: bool = True, summary_freq: int = 50_000, extra: Optional[Dict[str, Any]] = None) -> Result:
     """Train every learner of `learners` for `config.total_steps`, as one sharded program.
 
     checkpoint_every: learner steps between checkpoints (rounded to whole chunks); None = end only.
     stop_after_updates: stop (with a checkpoint) once this many updates are done — for tests of resume.
+    progress: 'bar', 'lines' or False.
     """
     config = config.validate()
     programs = compile_programs(config, learners.size, sharded)
@@ -217,7 +225,7 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
     total = config.num_updates
     every = None if checkpoint_every is None else max(1, math.ceil(checkpoint_every / config.buffer_size))
     last_saved = done
-    bar = Progress(total, done, config.buffer_size * learners.size, enabled=progress)
+    bar = Progress(total, done, config.buffer_size * learners.size, mode=progress)
     collected: List[Dict[str, np.ndarray]] = []
     try:
         while done < total:

@@ -1,0 +1,317 @@
+"""Videos of the sequential reacher: roll a policy out in MJX, render the states offscreen with MuJoCo.
+
+    trainer, learner = render.policy_of(result)               # learner 0 of a `sra.sweep.run` Result
+    traj = render.rollout(trainer, learner, key=jax.random.PRNGKey(0), num_steps=200)
+    video = render.frames(trainer.env, traj)                   # uint8 [T, H, W, 3]
+    render.save_video(video, "reacher.gif")                    # or .mp4 (needs imageio + imageio-ffmpeg)
+
+`rollout` steps one (unwrapped) env in a jitted `lax.scan` and keeps only what a picture needs (joint angles,
+active target, ISI flag, hand position); `frames` replays them on the CPU `mujoco.MjModel` (`env.mj_model`)
+with `mujoco.Renderer`: the active target is drawn opaque green, the others translucent grey, and during the
+inter-stimulus interval (no active target) all are grey.
+
+Headless OpenGL
+---------------
+`mujoco.Renderer` needs an OpenGL context; MuJoCo picks its backend from the `MUJOCO_GL` environment variable
+*when mujoco is imported* (`import mujoco` reads it but creates no context):
+
+- ``MUJOCO_GL=egl`` works headless both on the GPU machines (NVIDIA's EGL) and on a plain CPU machine, where
+  Mesa's EGL renders in software (llvmpipe). On Debian/Ubuntu the CPU path needs
+  ``apt-get install -y --no-install-recommends libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0 libgl1``.
+- ``MUJOCO_GL=osmesa`` is the fallback where EGL is unavailable (``apt-get install -y libosmesa6``).
+- ``MUJOCO_GL=glfw`` (MuJoCo's default) needs a display.
+
+If `MUJOCO_GL` is unset and there is no display (no `DISPLAY` / `WAYLAND_DISPLAY` on Linux), importing this
+module sets ``MUJOCO_GL=egl``. Because `import sra` already imports mujoco (for MJX), that default may arrive
+after mujoco chose its backend; `frames` then builds the renderer with the EGL (or OSMesa) context class
+directly, so the default holds either way. Set `MUJOCO_GL` yourself (before starting Python) to override it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import os
+import sys
+from typing import Any, NamedTuple, Optional, Sequence, Tuple, Union
+
+_HEADLESS_GL = ("egl", "osmesa")
+
+
+def _has_display() -> bool:
+    if not sys.platform.startswith("linux"):
+        return True  # macOS (cgl) and Windows (wgl) render without a display server
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+if not os.environ.get("MUJOCO_GL") and not _has_display():
+    os.environ["MUJOCO_GL"] = "egl"
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sra import ppo  # noqa: E402
+
+ACTIVE_RGBA = (0.1, 0.85, 0.2, 1.0)
+"""Colour of the active target: opaque green."""
+INACTIVE_RGBA = (0.5, 0.5, 0.5, 0.25)
+"""Colour of the other targets (and of all of them during the ISI): translucent grey."""
+GL_HELP = (
+    "Headless Linux: use EGL (apt-get install -y --no-install-recommends libegl1 libegl-mesa0 libgl1-mesa-dri "
+    "libopengl0 libgl1; MUJOCO_GL=egl) or OSMesa (apt-get install -y libosmesa6; MUJOCO_GL=osmesa), set before "
+    "Python starts. With a display, MUJOCO_GL=glfw."
+)
+
+
+class RenderError(RuntimeError):
+    """No OpenGL context could be made for offscreen rendering."""
+
+
+class Trajectory(NamedTuple):
+    """What one env did over T decisions: the state *before* each decision (t = 0 is the reset state)."""
+
+    qpos: Any      # [T, 4] joint angles
+    active: Any    # [T] int index of the active target
+    isi: Any       # [T] bool: the inter-stimulus interval runs (no target is active)
+    hand: Any      # [T, 3] hand position
+    reward: Any    # [T] reward of the decision taken in this state
+    touched: Any   # [T] bool: the decision touched the active target
+
+    @property
+    def num_steps(self) -> int:
+        return int(np.shape(self.qpos)[0])
+
+
+# ------------------------------------------------------------------------------------------------ rollout
+def policy_of(result, index: int = 0):
+    """(trainer, learner) of learner `index` of a `sra.sweep.Result`, ready for `rollout`."""
+    from sra.loop import cached_trainer
+
+    n = result.learners.size
+    if not -n <= index < n:
+        raise IndexError(f"learner index {index} out of range: the result has {n} learner(s)")
+    learner = jax.tree.map(lambda x: x[index % n], result.state.learner)
+    return cached_trainer(result.config), learner
+
+
+def _env_and_nets(source) -> Tuple[Any, Optional[ppo.Networks]]:
+    if hasattr(source, "env") and hasattr(source, "nets"):  # a sra.loop.Trainer
+        return source.env, source.nets
+    return source, None
+
+
+_ROLLOUTS: dict = {}  # (id(env), id(nets), ...) -> (env, nets, jitted fn); keeps env and nets alive
+
+
+def _rollout_fn(env, nets, mode: str, num_steps: int):
+    cache_key = (id(env), id(nets), mode, num_steps)
+    if cache_key in _ROLLOUTS:
+        return _ROLLOUTS[cache_key][2]
+    hand_id = env.mj_model.site("hand").id
+    action_size = env.action_size
+
+    def act(learner, obs, key):
+        if mode == "zero":
+            return jnp.zeros(action_size, jnp.float32)
+        if mode == "random":
+            return jax.random.uniform(key, (action_size,), jnp.float32, -1.0, 1.0)
+        norm = ppo.normalize(nets, learner, obs)
+        if mode == "deterministic":
+            return ppo.deterministic_action(nets, learner.params, norm)
+        return ppo.sample_action(nets, learner.params, norm, key)[1]
+
+    def run(learner, key):
+        k_reset, k_run = jax.random.split(key)
+
+        def step(carry, k):
+            state = carry
+            k_act, k_reset = jax.random.split(k)
+            nxt = env.step(state, act(learner, state.obs, k_act))
+            out = Trajectory(
+                qpos=state.pipeline_state.qpos, active=state.info["active"], isi=state.info["isi_left"] > 0,
+                hand=state.pipeline_state.site_xpos[hand_id], reward=nxt.reward,
+                touched=nxt.metrics["touched"] > 0)
+            # A finished episode restarts (the env itself does not): long videos span several episodes.
+            fresh = env.reset(k_reset)
+            nxt = jax.tree.map(lambda a, b: jnp.where(nxt.done > 0, a, b), fresh, nxt)
+            return nxt, out
+
+        _, traj = jax.lax.scan(step, env.reset(k_reset), jax.random.split(k_run, num_steps))
+        return traj
+
+    fn = jax.jit(run)
+    _ROLLOUTS[cache_key] = (env, nets, fn)
+    return fn
+
+
+def rollout(source, learner: Optional[ppo.Learner] = None, *, key: Optional[jax.Array] = None,
+            num_steps: int = 200, actions: Optional[str] = None) -> Trajectory:
+    """Roll one env out for `num_steps` decisions; returns a `Trajectory` of NumPy arrays.
+
+    source: a `sra.loop.Trainer` (its `env` and `nets`) or a bare env (then no learner can be used).
+    learner: a `ppo.Learner` (e.g. from `policy_of(result)`); its policy acts on normalised observations.
+    actions: 'deterministic' (the policy's mean; the default with a learner), 'sample' (the stochastic policy),
+      'random' (uniform in [-1, 1]; the default without a learner) or 'zero' (the arm just hangs).
+    """
+    env, nets = _env_and_nets(source)
+    if actions is None:
+        actions = "deterministic" if learner is not None else "random"
+    valid = ("deterministic", "sample", "random", "zero")
+    if actions not in valid:
+        raise ValueError(f"actions must be one of {valid}, got {actions!r}")
+    if actions in ("deterministic", "sample"):
+        if learner is None:
+            raise ValueError(f"actions={actions!r} needs a learner (a ppo.Learner, e.g. from render.policy_of)")
+        if nets is None:
+            raise ValueError("a learner's policy needs its networks: pass the Trainer (sra.loop.make_train or "
+                             "render.policy_of), not the bare env")
+    num_steps = int(num_steps)
+    if num_steps < 1:
+        raise ValueError(f"num_steps must be >= 1, got {num_steps!r}")
+    key = jax.random.PRNGKey(0) if key is None else key
+    fn = _rollout_fn(env, nets if actions in ("deterministic", "sample") else None, actions, num_steps)
+    return Trajectory(*(np.asarray(x) for x in jax.device_get(fn(learner, key))))
+
+
+# ------------------------------------------------------------------------------------------------ rendering
+def gl_backend() -> str:
+    """The OpenGL backend `frames` will use ('egl', 'osmesa', 'glfw', ... ; '' = MuJoCo's platform default)."""
+    return os.environ.get("MUJOCO_GL", "").lower().strip()
+
+
+@contextlib.contextmanager
+def _context_class(backend: str):
+    """Makes `mujoco.Renderer` use `backend`'s GLContext even if mujoco was imported before MUJOCO_GL was set."""
+    renderer_module = sys.modules.get(getattr(mujoco.Renderer, "__module__", ""), None)
+    gl_module = getattr(renderer_module, "gl_context", None)
+    chosen = getattr(gl_module, "_MUJOCO_GL", None)
+    if gl_module is None or backend not in _HEADLESS_GL or chosen == backend:
+        yield
+        return
+    if backend == "egl":
+        from mujoco.egl import GLContext
+    else:
+        from mujoco.osmesa import GLContext
+    saved = getattr(gl_module, "GLContext", None)
+    gl_module.GLContext = GLContext
+    try:
+        yield
+    finally:
+        gl_module.GLContext = saved
+
+
+def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
+    """A `mujoco.Renderer` for `model`, or a `RenderError` that says how to get a headless GL backend."""
+    backend = gl_backend()
+    try:
+        with _context_class(backend):
+            return mujoco.Renderer(model, height=height, width=width)
+    except Exception as e:  # ImportError, mujoco.FatalError, OSError, AttributeError from PyOpenGL, ...
+        raise RenderError(
+            f"could not create an OpenGL context for offscreen rendering (MUJOCO_GL={backend or '<unset>'}): "
+            f"{type(e).__name__}: {e}. {GL_HELP}") from e
+
+
+def _scene_model(env, width: int, height: int) -> Tuple[mujoco.MjModel, np.ndarray]:
+    """A copy of the env's model whose target geoms sit where the env's config puts them."""
+    model = copy.copy(env.mj_model)
+    model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
+    model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
+    positions = np.asarray(env.target_positions(), np.float64) if hasattr(env, "target_positions") else None
+    n = len(positions) if positions is not None else 4
+    ids = []
+    for i in range(n):
+        gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"target{i}")
+        if gid < 0:
+            raise ValueError(f"the env has {n} targets but its model has no geom 'target{i}' to draw target {i}")
+        ids.append(gid)
+    ids = np.asarray(ids)
+    if positions is not None:
+        model.geom_pos[ids] = positions
+    config = getattr(env, "config", None)
+    optimal = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "optimal")
+    if optimal >= 0 and hasattr(config, "optimal_position"):
+        model.geom_pos[optimal] = np.asarray(config.optimal_position, np.float64)
+    return model, ids
+
+
+def frames(env, trajectory: Trajectory, width: int = 480, height: int = 360,
+           camera: Union[str, int, mujoco.MjvCamera] = "oblique", steps: Optional[Sequence[int]] = None
+           ) -> np.ndarray:
+    """uint8 [T, height, width, 3]: one picture per step of `trajectory` (or per index in `steps`).
+
+    env: the env the trajectory came from (its CPU `mj_model` and target layout are used).
+    camera: a camera name of the model ('oblique', 'front'), a camera id (-1: the free camera) or an
+      `mujoco.MjvCamera`.
+    """
+    width, height = int(width), int(height)
+    if width < 1 or height < 1:
+        raise ValueError(f"width and height must be positive, got {width}x{height}")
+    qpos = np.asarray(trajectory.qpos, np.float64)
+    active = np.asarray(trajectory.active).astype(int)
+    isi = np.asarray(trajectory.isi).astype(bool)
+    if qpos.ndim != 2 or active.shape != qpos.shape[:1] or isi.shape != qpos.shape[:1]:
+        raise ValueError(f"trajectory needs qpos [T, nq], active [T], isi [T]; got {qpos.shape}, "
+                         f"{active.shape}, {isi.shape}")
+    index = range(qpos.shape[0]) if steps is None else [int(s) for s in steps]
+    model, target_ids = _scene_model(env, width, height)
+    if qpos.shape[1] != model.nq:
+        raise ValueError(f"qpos has {qpos.shape[1]} entries per step, the model {model.nq}")
+    if isinstance(camera, str) and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+        names = [model.camera(i).name for i in range(model.ncam)]
+        raise ValueError(f"unknown camera {camera!r}; the model's cameras: {names} (or an id, -1 = free)")
+    data = mujoco.MjData(model)
+    out = np.empty((len(index), height, width, 3), np.uint8)
+    renderer = make_renderer(model, width, height)
+    try:
+        for j, t in enumerate(index):
+            model.geom_rgba[target_ids] = INACTIVE_RGBA
+            if not isi[t]:
+                model.geom_rgba[target_ids[active[t]]] = ACTIVE_RGBA
+            data.qpos[:] = qpos[t]
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera=camera)
+            out[j] = renderer.render()
+    finally:
+        renderer.close()
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ saving
+def save_video(frames: np.ndarray, path: Union[str, os.PathLike], fps: float = 12.5) -> str:
+    """Write uint8 frames [T, H, W, 3] to `path`: .gif (Pillow, always available) or .mp4 (imageio + ffmpeg).
+
+    The default 12.5 fps is real time: one decision is 4 physics steps of 0.02 s. A GIF stores a run of
+    identical frames (the arm at rest) as one frame shown for their summed duration."""
+    video = np.asarray(frames)
+    if video.ndim != 4 or video.shape[-1] != 3 or video.shape[0] < 1:
+        raise ValueError(f"frames must be [T >= 1, H, W, 3], got shape {video.shape}")
+    if video.dtype != np.uint8:
+        raise ValueError(f"frames must be uint8 (as render.frames returns), got {video.dtype}")
+    if fps <= 0:
+        raise ValueError(f"fps must be > 0, got {fps!r}")
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext == ".gif":
+        from PIL import Image
+
+        images = [Image.fromarray(f) for f in video]
+        images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0,
+                       optimize=False)
+        return path
+    if ext == ".mp4":
+        try:
+            import imageio.v2 as imageio
+            import imageio_ffmpeg  # noqa: F401  (imageio's ffmpeg plugin)
+        except ImportError as e:
+            raise RuntimeError(
+                f"saving {path!r} as .mp4 needs imageio and imageio-ffmpeg ({e}); pip install imageio "
+                "imageio-ffmpeg (or pip install 'sra[notebooks]'), or save a .gif instead") from e
+        # yuv420p needs even sides: macro_block_size=2 resizes odd sides by one pixel (not to multiples of 16).
+        with imageio.get_writer(path, fps=fps, codec="libx264", pixelformat="yuv420p", macro_block_size=2) as w:
+            for f in video:
+                w.append_data(f)
+        return path
+    raise ValueError(f"unsupported video format {ext or '(none)'!r} for {path!r}: use .gif or .mp4")

@@ -1,0 +1,216 @@
+"""The training loop, sweeps, checkpoints and the CLI."""
+
+import json
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from sra import sweep
+from sra.checkpoint import CheckpointError
+from sra.config import Config, Hyper, preset
+from sra.loop import METRICS, cached_trainer
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    cfg, h = preset("tiny", total_steps=8 * 128)  # 8 updates of 4 envs x 32 decisions
+    return cfg, h
+
+
+def _run(cfg, learners, run_dir=None, **kw):
+    return sweep.run(cfg, learners, None if run_dir is None else str(run_dir), progress=False, **kw)
+
+
+@pytest.fixture(scope="module")
+def pair(tiny):
+    """Two learners with different hypers and seeds, run as one program."""
+    cfg, h = tiny
+    learners = sweep.grid(h, seeds=[0, 1], onset=[0.0, 512.0])
+    pick = np.asarray([0, 3])  # (onset 0, seed 0) and (onset 512, seed 1)
+    learners = sweep.Learners(learners.conditions, learners.condition[pick], learners.seed[pick],
+                              jax.tree.map(lambda x: x[pick], learners.hyper))
+    return learners, _run(cfg, learners)
+
+
+def _one(learners, i):
+    return sweep.Learners(learners.conditions, learners.condition[i:i + 1], learners.seed[i:i + 1],
+                          jax.tree.map(lambda x: x[i:i + 1], learners.hyper))
+
+
+def test_vmapped_hypers_equal_separate_runs(tiny, pair):
+    cfg, _ = tiny
+    learners, both = pair
+    for i in range(2):
+        one = _run(cfg, _one(learners, i))
+        for a, b in zip(jax.tree.leaves(both.state.learner.params), jax.tree.leaves(one.state.learner.params)):
+            np.testing.assert_allclose(a[i], b[0], rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(both.metrics["policy_loss"][i], one.metrics["policy_loss"][0],
+                                   rtol=1e-4, atol=1e-6)
+    assert set(METRICS) <= set(both.metrics)
+    assert both.metrics["policy_loss"].shape == (2, cfg.num_updates)
+
+
+def test_whole_budget_train_equals_chunked_host_loop(tiny, pair):
+    cfg, _ = tiny
+    learners, both = pair
+    state, metrics = jax.jit(jax.vmap(cached_trainer(cfg).train))(learners.hyper, learners.keys())
+    np.testing.assert_allclose(metrics["policy_loss"], both.metrics["policy_loss"], rtol=1e-4, atol=1e-6)
+
+
+def test_same_seed_same_result_different_seed_differs(tiny):
+    cfg, h = tiny
+    a = _run(cfg, sweep.grid(h, seeds=[4]))
+    b = _run(cfg, sweep.grid(h, seeds=[4]))
+    c = _run(cfg, sweep.grid(h, seeds=[5]))
+    la, lb, lc = (jax.tree.leaves(r.state.learner.params) for r in (a, b, c))
+    assert all(np.array_equal(x, y) for x, y in zip(la, lb))
+    assert not all(np.array_equal(x, y) for x, y in zip(la, lc))
+
+
+def test_curriculum_switches_penalty_at_onset(tiny):
+    cfg, h = tiny
+    onset = 3 * cfg.buffer_size  # learner steps
+    res = _run(cfg, sweep.grid(h.replace(onset=jnp.float32(onset), penalty=jnp.float32(0.01)), seeds=[0]))
+    steps = res.metrics["learner_steps"][0]
+    # Lesson 2 from the first update whose rollout reached the onset.
+    np.testing.assert_array_equal(res.metrics["lesson"][0], np.where(steps >= onset, 2.0, 1.0))
+    np.testing.assert_allclose(res.metrics["penalty_coef"][0], np.where(steps >= onset, 0.01, 0.0), rtol=1e-6)
+
+
+def test_sweep_run_directory(tmp_path, tiny, pair):
+    cfg, _ = tiny
+    learners, both = pair
+    res = _run(cfg, learners, tmp_path / "run")
+    np.testing.assert_array_equal(res.metrics["policy_loss"], both.metrics["policy_loss"])
+    files = set(os.listdir(tmp_path / "run"))
+    assert {"config.json", "metrics.npz", "progress.csv", "checkpoints"} <= files
+    with np.load(tmp_path / "run" / "metrics.npz") as data:
+        assert data["return"].shape == (2, cfg.num_updates)
+        np.testing.assert_array_equal(data["seed"], [0, 1])
+        np.testing.assert_array_equal(data["onset"], [0, 512])
+        assert data["policy_entropy"].shape == (2, cfg.num_updates)
+        assert data["learner_steps"].shape == (cfg.num_updates,)
+    # The run directory is never overwritten by a new run.
+    with pytest.raises(sweep.TrainingError, match="already holds a run"):
+        _run(cfg, learners, tmp_path / "run")
+
+
+def test_grid_enumerates_conditions_times_seeds():
+    learners = sweep.grid(Hyper.create(), seeds=[0, 1, 2], onset=[0, 4e5], entropy=[0.0, 5e-3])
+    assert learners.size == 12 and len(learners.conditions) == 4
+    assert [c["name"] for c in learners.conditions][:2] == ["onset 0, beta=0", "onset 0, beta=0.005"]
+    np.testing.assert_array_equal(learners.seed, [0, 1, 2] * 4)
+    np.testing.assert_allclose(np.asarray(learners.hyper.onset), [0] * 6 + [4e5] * 6)
+
+
+def test_resume_equals_uninterrupted(tmp_path, tiny):
+    cfg, h = tiny
+    learners = sweep.grid(h, seeds=[3])
+    full = _run(cfg, learners, tmp_path / "full")
+    part = _run(cfg, learners, tmp_path / "cut", stop_after_updates=3, checkpoint_every=cfg.buffer_size)
+    assert part.metrics["policy_loss"].shape[1] < cfg.num_updates
+    resumed = _run(cfg, learners, tmp_path / "cut", resume=True)
+    for a, b in zip(jax.tree.leaves(full.state.learner.params), jax.tree.leaves(resumed.state.learner.params)):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(full.metrics["policy_loss"], resumed.metrics["policy_loss"])
+    rows = open(tmp_path / "cut" / "progress.csv").read().strip().splitlines()
+    assert len(rows) == 1 + cfg.num_updates  # header + one row per update, no duplicates after resume
+
+
+def test_corrupt_checkpoint_is_a_clear_error_and_files_survive(tmp_path, tiny):
+    cfg, h = tiny
+    learners = sweep.grid(h, seeds=[0])
+    run_dir = tmp_path / "run"
+    sweep.run(cfg, learners, str(run_dir), progress=False, stop_after_updates=2, checkpoint_every=1)
+    ckpt_dir = run_dir / "checkpoints"
+    latest = max(int(p) for p in os.listdir(ckpt_dir) if p.isdigit())
+    victims = [os.path.join(r, f) for r, _, fs in os.walk(ckpt_dir / str(latest)) for f in fs
+               if not f.startswith("_") and os.path.getsize(os.path.join(r, f)) > 0]
+    for v in victims:
+        with open(v, "wb") as f:
+            f.write(b"garbage")
+    before = sorted(os.listdir(ckpt_dir))
+    with pytest.raises(CheckpointError, match="could not be restored"):
+        sweep.run(cfg, learners, str(run_dir), progress=False, resume=True)
+    assert sorted(os.listdir(ckpt_dir)) == before
+
+
+def test_config_errors_name_values():
+    with pytest.raises(ValueError, match="not divisible by minibatch_size 500"):
+        preset("mlagents", minibatch_size=500)
+    with pytest.raises(ValueError, match="unknown preset 'fastest'.*mlagents"):
+        preset("fastest")
+    with pytest.raises(ValueError, match="unknown env 'walkr'"):
+        preset("tiny", env="walkr")
+    with pytest.raises(ValueError, match="num_envs must be a positive integer"):
+        preset("tiny", num_envs=0)
+    with pytest.raises(ValueError, match="unknown Hyper field"):
+        Hyper.create(entropi=0.1)
+    with pytest.raises(ValueError, match="unknown Hyper field"):
+        sweep.grid(Hyper.create(), [0], onsett=[1.0])
+
+
+def test_config_json_roundtrip():
+    cfg, _ = preset("tiny", env_overrides=(("sequence", (0, 1, 2, 3)), ("isi", 42)))
+    again = Config.from_json(json.loads(json.dumps(cfg.to_json())))
+    assert again == cfg
+
+
+# ---------------------------------------------------------------------------------------------- CLI
+def _cli(*args, timeout=600):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "train.py"), *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT)
+
+
+def _train_main(*args):
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("train_cli", os.path.join(ROOT, "train.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    try:
+        return mod.main(list(args))
+    except SystemExit as e:  # argparse's own errors
+        return e.code
+
+
+@pytest.mark.parametrize("args,message", [
+    (("--preset", "fastest"), "unknown preset 'fastest'"),
+    (("--preset", "tiny", "--minibatch-size", "100"), "not divisible by minibatch_size 100"),
+    (("--sweep", "critical_period", "--onsets", "0:abc"), "--onsets"),
+    (("--sweep", "nope"), "unknown sweep 'nope'; valid sweeps: critical_period"),
+    (("--steps", "-5"), "steps must be a non-negative integer"),
+    (("--env-set", "isii=3", "--preset", "tiny"), "unknown field(s) isii"),
+    (("--env", "walker9",), "unknown env 'walker9'"),
+    (("--seeds", "0,0"), "seeds must be distinct"),
+])
+def test_cli_bad_flags_are_clear_errors(capsys, args, message):
+    assert _train_main(*args) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_onset_parsing():
+    from sra.cli import UsageError, parse_float_list
+    assert parse_float_list("0:3000000:100000", "--onsets", integer=True)[:3] == [0.0, 100000.0, 200000.0]
+    assert len(parse_float_list("0:3000000:100000", "--onsets", integer=True)) == 30
+    assert parse_float_list("0,4e5,8e5,2e6", "--onsets") == [0.0, 4e5, 8e5, 2e6]
+    for bad in ("", "1:0:1", "0:10:0", "-1,2", "a,b", "1:2"):
+        with pytest.raises(UsageError):
+            parse_float_list(bad, "--onsets")
+
+
+def test_train_py_end_to_end(tmp_path):
+    out = tmp_path / "run"
+    r = _cli("--preset", "tiny", "--steps", "512", "--seeds", "2", "--out", str(out), "--no-progress")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert f"results in {out}" in r.stdout
+    spec = json.load(open(out / "config.json"))
+    assert spec["steps"] == 512 and len(spec["learners"]["seed"]) == 2
+    r = _cli("--resume", str(out), "--no-progress")
+    assert r.returncode == 0, r.stderr[-2000:]
