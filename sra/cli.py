@@ -157,9 +157,13 @@ def _finish(result: sweep.Result, analyse: bool) -> int:
           f"{result.compile_seconds:.0f} s)")
     if m:
         touches = m["touches"]
-        first = np.nanmean(touches[:, : max(1, touches.shape[1] // 10)])
-        last = np.nanmean(touches[:, -max(1, touches.shape[1] // 10):])
-        print(f"touches per episode: first tenth {first:.2f} -> last tenth {last:.2f}")
+        tenth = max(1, touches.shape[1] // 10)
+
+        def mean(x):
+            return float(np.nanmean(x)) if np.isfinite(x).any() else float("nan")
+
+        print(f"touches per episode: first tenth of training {mean(touches[:, :tenth]):.2f} -> "
+              f"last tenth {mean(touches[:, -tenth:]):.2f}")
     if result.run_dir:
         print(f"results in {result.run_dir}: config.json, metrics.npz (per learner), progress.csv, checkpoints/")
         if analyse:

@@ -179,7 +179,7 @@ class Result:
 def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, resume: bool = False,
         checkpoint_every: Optional[int] = None, stop_after_updates: Optional[int] = None,
         progress="bar", log_format: str = "csv", tensorboard: bool = False,
-        sharded: bool = True, summary_freq: int = 50_000, extra: Optional[Dict[str, Any]] = None) -> Result:
+        sharded: bool = True, summary_freq: Optional[int] = None, extra: Optional[Dict[str, Any]] = None) -> Result:
     """Train every learner of `learners` for `config.total_steps`, as one sharded program.
 
     checkpoint_every: learner steps between checkpoints (rounded to whole chunks); None = end only.
@@ -187,6 +187,10 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
     progress: 'bar', 'lines' or False.
     """
     config = config.validate()
+    if summary_freq is None:
+        # ML-Agents' 50K-step summaries give the paper's 20 per run in its 5M-6M window; shorter runs keep
+        # ~20 summaries in their last sixth.
+        summary_freq = int(min(50_000, max(config.buffer_size, config.total_steps // 120)))
     programs = compile_programs(config, learners.size, sharded)
     hyper = jax.device_put(_pad(learners.hyper, programs.padded), programs.sharding)
     keys = jax.device_put(_pad(learners.keys(), programs.padded), programs.sharding)
