@@ -80,6 +80,10 @@ def _config_from_args(args, parse_value: Callable, default_preset: str) -> Confi
 
 
 def main(args, parse_value: Callable) -> int:
+    if getattr(args, "seed", None) is not None:
+        if args.seed < 0:
+            raise UsageError(f"--seed must be >= 0, got {args.seed}")
+        args.seeds = f"{args.seed},"
     if args.resume:
         return _resume(args)
     study = None

@@ -36,7 +36,7 @@ class Config:
     num_epochs: int = 3
     """Passes over the buffer per update [ML-Agents num_epoch]."""
     total_steps: int = 6_000_000
-    """Learner steps to train (rounded up to whole updates) [paper analyses up to 6M]."""
+    """Learner steps to train, rounded up to whole chunks of updates [paper analyses up to 6M]."""
     schedule_steps: int = 20_000_000
     """Learner steps over which lr, epsilon and beta decay linearly (ML-Agents max_steps) [code: 2e7]."""
     hidden_sizes: Tuple[int, ...] = (128, 128)
@@ -64,7 +64,10 @@ class Config:
 
     @property
     def num_updates(self) -> int:
-        return int(math.ceil(self.total_steps / self.buffer_size))
+        """Updates to run: total_steps rounded up to whole updates, then to whole chunks (a shorter last
+        chunk would be a second compiled program)."""
+        updates = int(math.ceil(self.total_steps / self.buffer_size))
+        return int(math.ceil(updates / self.updates_per_chunk)) * self.updates_per_chunk
 
     def env_kwargs(self) -> Dict[str, Any]:
         return dict(self.env_overrides)
