@@ -16,15 +16,18 @@ Headless OpenGL
 *when mujoco is imported* (`import mujoco` reads it but creates no context):
 
 - ``MUJOCO_GL=egl`` works headless both on the GPU machines (NVIDIA's EGL) and on a plain CPU machine, where
-  Mesa's EGL renders in software (llvmpipe). On Debian/Ubuntu the CPU path needs
-  ``apt-get install -y --no-install-recommends libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0 libgl1``.
-- ``MUJOCO_GL=osmesa`` is the fallback where EGL is unavailable (``apt-get install -y libosmesa6``).
+  Mesa's EGL renders in software (llvmpipe, ~0.1 s per 480x360 frame on one core). On Debian/Ubuntu the CPU
+  path needs ``apt-get install -y --no-install-recommends libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0``.
+- ``MUJOCO_GL=osmesa``: Mesa's off-screen software renderer, as fast here, needs only
+  ``apt-get install -y libosmesa6``.
 - ``MUJOCO_GL=glfw`` (MuJoCo's default) needs a display.
 
 If `MUJOCO_GL` is unset and there is no display (no `DISPLAY` / `WAYLAND_DISPLAY` on Linux), importing this
-module sets ``MUJOCO_GL=egl``. Because `import sra` already imports mujoco (for MJX), that default may arrive
-after mujoco chose its backend; `frames` then builds the renderer with the EGL (or OSMesa) context class
-directly, so the default holds either way. Set `MUJOCO_GL` yourself (before starting Python) to override it.
+module sets ``MUJOCO_GL=egl`` as a default, and before the first context is made (`frames`, `make_renderer`)
+it checks in a short subprocess that EGL can start, else switches the default to OSMesa (`gl_backend()` says
+which one is used). Because `import sra` already imports mujoco (for MJX), the default may arrive after mujoco
+chose its backend; the renderer is then built with the chosen backend's context class directly, so the default
+holds either way. A `MUJOCO_GL` you set yourself (before starting Python) is used as it is.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import os
+import subprocess
 import sys
 from typing import Any, NamedTuple, Optional, Sequence, Tuple, Union
 
@@ -44,7 +48,9 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-if not os.environ.get("MUJOCO_GL") and not _has_display():
+# True while MUJOCO_GL is this module's default (not the user's) and no backend has been checked yet.
+_AUTO_GL = not os.environ.get("MUJOCO_GL") and not _has_display()
+if _AUTO_GL:
     os.environ["MUJOCO_GL"] = "egl"
 
 import jax  # noqa: E402
@@ -59,10 +65,12 @@ ACTIVE_RGBA = (0.1, 0.85, 0.2, 1.0)
 INACTIVE_RGBA = (0.5, 0.5, 0.5, 0.25)
 """Colour of the other targets (and of all of them during the ISI): translucent grey."""
 GL_HELP = (
-    "Headless Linux: use EGL (apt-get install -y --no-install-recommends libegl1 libegl-mesa0 libgl1-mesa-dri "
-    "libopengl0 libgl1; MUJOCO_GL=egl) or OSMesa (apt-get install -y libosmesa6; MUJOCO_GL=osmesa), set before "
-    "Python starts. With a display, MUJOCO_GL=glfw."
+    "Headless Linux: install EGL (apt-get install -y --no-install-recommends libegl1 libegl-mesa0 libgl1-mesa-dri "
+    "libopengl0; MUJOCO_GL=egl) or OSMesa (apt-get install -y libosmesa6; MUJOCO_GL=osmesa); with MUJOCO_GL "
+    "unset sra.render tries both. With a display, MUJOCO_GL=glfw."
 )
+_GL_PROBE = "from mujoco.{0} import GLContext\nc = GLContext(8, 8)\nc.make_current()\nc.free()\n"
+_probe_errors: dict = {}
 
 
 class RenderError(RuntimeError):
@@ -176,8 +184,41 @@ def rollout(source, learner: Optional[ppo.Learner] = None, *, key: Optional[jax.
 
 
 # ------------------------------------------------------------------------------------------------ rendering
+def _probe(backend: str) -> Optional[str]:
+    """None if a `backend` context starts in a fresh interpreter (this one's environment), else why not."""
+    env = dict(os.environ, MUJOCO_GL=backend)
+    try:
+        r = subprocess.run([sys.executable, "-c", _GL_PROBE.format(backend)], env=env, capture_output=True,
+                           text=True, timeout=120)
+    except (OSError, subprocess.SubprocessError) as e:
+        return f"{type(e).__name__}: {e}"
+    if r.returncode == 0:
+        return None
+    lines = [line for line in r.stderr.strip().splitlines() if line.strip()]
+    return lines[-1] if lines else f"exit status {r.returncode}"
+
+
+def _resolve_backend() -> None:
+    """Replaces this module's default MUJOCO_GL=egl by osmesa if EGL cannot start and OSMesa can (once, and only
+    while no OpenGL binding is loaded in this process: PyOpenGL fixes its platform on first import)."""
+    global _AUTO_GL
+    if not _AUTO_GL or "OpenGL" in sys.modules:
+        _AUTO_GL = False
+        return
+    _AUTO_GL = False
+    for backend in _HEADLESS_GL:
+        error = _probe(backend)
+        if error is None:
+            os.environ["MUJOCO_GL"] = backend
+            return
+        _probe_errors[backend] = error
+    os.environ["MUJOCO_GL"] = _HEADLESS_GL[0]  # neither starts: make_renderer reports why
+
+
 def gl_backend() -> str:
-    """The OpenGL backend `frames` will use ('egl', 'osmesa', 'glfw', ... ; '' = MuJoCo's platform default)."""
+    """The OpenGL backend `frames` uses ('egl', 'osmesa', 'glfw', ...; '' = MuJoCo's platform default). With
+    MUJOCO_GL unset on a headless machine this checks (once) which of EGL and OSMesa starts."""
+    _resolve_backend()
     return os.environ.get("MUJOCO_GL", "").lower().strip()
 
 
@@ -209,9 +250,10 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
         with _context_class(backend):
             return mujoco.Renderer(model, height=height, width=width)
     except Exception as e:  # ImportError, mujoco.FatalError, OSError, AttributeError from PyOpenGL, ...
+        tried = "".join(f" Tried MUJOCO_GL={b}: {err.rstrip('.')}." for b, err in _probe_errors.items())
         raise RenderError(
             f"could not create an OpenGL context for offscreen rendering (MUJOCO_GL={backend or '<unset>'}): "
-            f"{type(e).__name__}: {e}. {GL_HELP}") from e
+            f"{type(e).__name__}: {str(e).rstrip('.')}.{tried} {GL_HELP}") from e
 
 
 def _scene_model(env, width: int, height: int) -> Tuple[mujoco.MjModel, np.ndarray]:
@@ -237,14 +279,26 @@ def _scene_model(env, width: int, height: int) -> Tuple[mujoco.MjModel, np.ndarr
     return model, ids
 
 
+def free_camera(azimuth: float = 135.0, elevation: float = -20.0, distance: float = 40.0,
+                lookat: Sequence[float] = (0.0, 0.0, -3.0)) -> mujoco.MjvCamera:
+    """A free camera aimed at `lookat` (angles in degrees, lengths in model units). The defaults (`camera="close"`
+    in `frames`) centre the targets and keep the arm's whole reach in frame, a little closer than the model's
+    'oblique' camera."""
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = np.asarray(lookat, np.float64)
+    cam.azimuth, cam.elevation, cam.distance = float(azimuth), float(elevation), float(distance)
+    return cam
+
+
 def frames(env, trajectory: Trajectory, width: int = 480, height: int = 360,
            camera: Union[str, int, mujoco.MjvCamera] = "oblique", steps: Optional[Sequence[int]] = None
            ) -> np.ndarray:
     """uint8 [T, height, width, 3]: one picture per step of `trajectory` (or per index in `steps`).
 
     env: the env the trajectory came from (its CPU `mj_model` and target layout are used).
-    camera: a camera name of the model ('oblique', 'front'), a camera id (-1: the free camera) or an
-      `mujoco.MjvCamera`.
+    camera: a camera name of the model ('oblique', 'front'), 'close' (`free_camera()`: a closer view), a camera
+      id (-1: MuJoCo's default free camera) or a `mujoco.MjvCamera`.
     """
     width, height = int(width), int(height)
     if width < 1 or height < 1:
@@ -260,8 +314,11 @@ def frames(env, trajectory: Trajectory, width: int = 480, height: int = 360,
     if qpos.shape[1] != model.nq:
         raise ValueError(f"qpos has {qpos.shape[1]} entries per step, the model {model.nq}")
     if isinstance(camera, str) and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
-        names = [model.camera(i).name for i in range(model.ncam)]
-        raise ValueError(f"unknown camera {camera!r}; the model's cameras: {names} (or an id, -1 = free)")
+        if camera != "close":
+            names = [model.camera(i).name for i in range(model.ncam)]
+            raise ValueError(f"unknown camera {camera!r}; the model's cameras: {names}, or 'close', a camera id "
+                             "(-1 = free) or a mujoco.MjvCamera")
+        camera = free_camera()
     data = mujoco.MjData(model)
     out = np.empty((len(index), height, width, 3), np.uint8)
     renderer = make_renderer(model, width, height)

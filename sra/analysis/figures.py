@@ -7,12 +7,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.ticker import FuncFormatter  # noqa: E402
-import numpy as np  # noqa: E402
+# No matplotlib.use(...): headless machines get Agg by default, and notebooks keep their inline backend.
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.ticker import FuncFormatter
 
 from .io import METRIC_LABELS, Condition, format_beta, format_steps  # noqa: E402
 from .results import Results  # noqa: E402
