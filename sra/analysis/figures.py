@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 # No matplotlib.use(...): headless machines get Agg by default, and notebooks keep their inline backend.
+import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import FuncFormatter
