@@ -1,0 +1,135 @@
+"""`python -m bench [--quick] [--only NAME,...] [--out DIR]`: run the benchmarks, write DIR/results.json and
+DIR/results.md (Markdown tables for BENCHMARKS.md; every row names its device).
+
+Benchmarks: env (env_throughput), train (train_throughput), scaling (+ scaling.png), brax (brax_baseline),
+parity (brax_baseline.parity; long, so only when named). On GPU set XLA_PYTHON_CLIENT_PREALLOCATE=false
+before python starts, or the peak-memory columns mean nothing.
+
+Rows of benchmarks not rerun (or measured on another device) are kept from an existing results.json, so
+`--only parity` adds to an earlier full run instead of replacing it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from typing import Dict, List
+
+import jax
+
+from bench import brax_baseline, common, env_throughput, scaling, train_throughput
+
+DEFAULT = ("env", "train", "scaling", "brax")
+ALL = DEFAULT + ("parity",)
+DEVICE_KEYS = ("device", "platform", "num_devices", "jax")
+
+
+def run_bench(name: str, quick: bool, out: str, names, args) -> List[Dict]:
+    if name == "env":
+        return env_throughput.run(quick)
+    if name == "train":
+        return train_throughput.run(quick)
+    if name == "scaling":
+        return scaling.run(quick, with_brax="brax" in names or not quick, out_dir=out)
+    if name == "brax":
+        return brax_baseline.run(quick)
+    if name == "parity":
+        return brax_baseline.parity(quick, seeds=range(args.seeds or (2 if quick else 5)), steps=args.parity_steps)
+    raise ValueError(name)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool) or isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return f"{v:.3g}" if abs(v) < 1e3 else f"{v:,.0f}"
+    if isinstance(v, list):
+        return " ".join(_fmt(x) for x in v)
+    return str(v)
+
+
+def markdown(rows: List[Dict]) -> str:
+    """One table per benchmark; the first column names the device."""
+    out = []
+    for bench in dict.fromkeys(r["bench"] for r in rows):
+        group = [r for r in rows if r["bench"] == bench]
+        cols = [k for k in group[0] if k not in DEVICE_KEYS + ("bench",)]
+        out.append(f"### {bench}\n")
+        out.append("| device | " + " | ".join(cols) + " |")
+        out.append("|" + " --- |" * (len(cols) + 1))
+        for r in group:
+            dev = f"{r['device']} ({r['platform']} x{r['num_devices']}, jax {r['jax']})"
+            out.append(f"| {dev} | " + " | ".join(_fmt(r.get(c)) for c in cols) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+def _git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              check=True).stdout.strip()
+    except Exception:  # noqa: BLE001
+        return "unknown"
+
+
+def write_results(rows: List[Dict], out: str, meta: Dict) -> int:
+    """Writes out/results.json ({"meta", "rows"}) and out/results.md. Rows of an existing results.json
+    from other benchmarks or devices are kept; returns how many."""
+    path = os.path.join(out, "results.json")
+    ident = lambda r: (r["bench"],) + tuple(r.get(k) for k in DEVICE_KEYS)  # noqa: E731
+    kept = []
+    if os.path.exists(path):
+        with open(path) as f:
+            old = json.load(f).get("rows", [])
+        mine = {ident(r) for r in rows}
+        kept = [r for r in old if ident(r) not in mine]
+    all_rows = kept + rows
+    meta = {"time": time.strftime("%Y-%m-%d %H:%M:%S"), "commit": _git_commit(), **common.device_info(),
+            "preallocate": os.environ.get("XLA_PYTHON_CLIENT_PREALLOCATE"), **meta}
+    with open(path, "w") as f:
+        json.dump({"meta": meta, "rows": all_rows}, f, indent=1, default=float)
+    with open(os.path.join(out, "results.md"), "w") as f:
+        f.write(markdown(all_rows))
+    return len(kept)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m bench", description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="tiny sizes (a CPU smoke run, minutes)")
+    p.add_argument("--only", default=",".join(DEFAULT),
+                   help=f"comma-separated subset of {','.join(ALL)} (default: {','.join(DEFAULT)})")
+    p.add_argument("--out", default=os.path.dirname(os.path.abspath(__file__)), help="output folder")
+    p.add_argument("--parity-steps", type=int, default=None,
+                   help=f"parity: learner steps per run (default {brax_baseline.PARITY_STEPS:,})")
+    p.add_argument("--seeds", type=int, default=None, help="parity: seeds per trainer (default 5; quick 2)")
+    args = p.parse_args(argv)
+    names = [n.strip() for n in args.only.split(",") if n.strip()]
+    unknown = sorted(set(names) - set(ALL))
+    if unknown:
+        p.error(f"unknown benchmark(s) {', '.join(unknown)}; valid: {', '.join(ALL)}")
+    os.makedirs(args.out, exist_ok=True)
+    common.warn_about_environment()
+    if args.quick and jax.devices()[0].platform == "cpu":
+        common.COMPILER_OPTIONS["xla_llvm_disable_expensive_passes"] = True
+    print(f"bench on {common.device_info()}: {', '.join(names)}{' (quick)' if args.quick else ''}", flush=True)
+
+    rows, t0 = [], time.perf_counter()
+    for name in names:  # results are written after each benchmark, so a later failure keeps them
+        t = time.perf_counter()
+        rows += run_bench(name, args.quick, args.out, names, args)
+        print(f"[{name}] done in {time.perf_counter() - t:.0f}s", flush=True)
+        kept = write_results(rows, args.out, {"argv": sys.argv[1:], "quick": args.quick,
+                                              "seconds": time.perf_counter() - t0})
+    print(f"wrote {args.out}/results.json and results.md ({len(rows)} new rows, {kept} kept) in "
+          f"{time.perf_counter() - t0:.0f}s", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

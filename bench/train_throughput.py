@@ -1,0 +1,100 @@
+"""sra training decisions/s for N learners x 20 envs as one program, next to the env alone at N x 20 envs.
+
+The program is the one `sra.sweep.run` uses: `compile_programs(config, N).chunk`, i.e.
+jit(vmap(run_chunk)) over learners, here a chunk of `UPDATES` updates of num_envs x rollout_length
+decisions each (ML-Agents' config: 2 x 20 x 1024). Decisions/s is summed over learners:
+N x buffer x UPDATES / median chunk seconds. Compile is timed ahead of time (lower + compile).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Dict, List, Optional, Sequence
+
+import jax
+
+from bench import common, env_throughput
+from sra import config as sra_config
+from sra import sweep
+from sra.loop import cached_trainer
+
+LEARNERS = (1, 8, 64, 512)
+QUICK_LEARNERS = (1, 2)
+UPDATES = 2
+
+
+def bench_config(quick: bool) -> sra_config.Config:
+    """ML-Agents' learner; quick cuts the rollout to 32 decisions (buffer 20 x 32, 2 minibatches of 320)."""
+    if quick:
+        return sra_config.preset("mlagents", rollout_length=32, minibatch_size=320)[0]
+    return sra_config.preset("mlagents")[0]
+
+
+@functools.lru_cache(maxsize=None)
+def measure(config: sra_config.Config, num_learners: int, updates: int = UPDATES, repeats: int = 3) -> Dict:
+    """Times `updates` updates of `num_learners` learners (cached: scaling.py reuses the same points).
+
+    Returns decisions_per_s (summed over learners), seconds (median per chunk), compile_s (chunk program),
+    program_mib (XLA's arguments + outputs + temporaries), peak_mib (process peak so far; GPU only).
+    """
+    programs = sweep.compile_programs(config, num_learners)
+    n = programs.padded  # = num_learners on one device
+    learners = sweep.grid(sra_config.Hyper.create(), range(n))
+    hyper = jax.device_put(learners.hyper, programs.sharding)
+    keys = jax.device_put(learners.keys(), programs.sharding)
+    state = programs.init(hyper, keys)
+    chunk, compile_s = common.compile_aot(programs.chunk, state, hyper, updates)
+    carry = {"state": state}
+
+    def call():  # the chunk donates its state: chain it
+        carry["state"], metrics = chunk(carry["state"], hyper)
+        return metrics
+
+    sec, _ = common.time_repeats(call, repeats)
+    jax.block_until_ready(carry["state"])
+    return {"learners": n, "decisions_per_s": n * config.buffer_size * updates / sec, "seconds": sec,
+            "compile_s": compile_s, "program_mib": common.mib(common.program_bytes(chunk)),
+            "peak_mib": common.mib(common.peak_bytes())}
+
+
+def measure_unvmapped(config: sra_config.Config, updates: int = UPDATES, repeats: int = 3) -> Dict:
+    """One learner through jit(run_chunk), no learner vmap: AutoReset's lax.cond stays a cond (skipping the
+    reset while no env is done) instead of the select it becomes under vmap."""
+    trainer = cached_trainer(config)
+    hyper = sra_config.Hyper.create()
+    carry = {"state": jax.jit(trainer.init)(hyper, jax.random.PRNGKey(0))}
+    chunk, _ = common.compile_aot(jax.jit(trainer.run_chunk, static_argnums=2, donate_argnums=0),
+                                  carry["state"], hyper, updates)
+
+    def call():
+        carry["state"], metrics = chunk(carry["state"], hyper)
+        return metrics
+
+    sec, _ = common.time_repeats(call, repeats)
+    return {"decisions_per_s": config.buffer_size * updates / sec, "seconds": sec}
+
+
+def run(quick: bool = False, learners: Optional[Sequence[int]] = None) -> List[Dict]:
+    """One row per N. Full runs add, at N = 1, the same learner without the learner vmap
+    (`unvmapped_decisions_per_s`): the cost of vmap turning AutoReset's cond into a select."""
+    config = bench_config(quick)
+    decisions, repeats = env_throughput.sizes(quick)
+    rows = []
+    for n in learners or (QUICK_LEARNERS if quick else LEARNERS):
+        t = measure(config, n)
+        e = env_throughput.env_only(t["learners"] * config.num_envs, decisions, repeats)
+        r = common.row(
+            "train", learners=t["learners"], envs_per_learner=config.num_envs,
+            rollout_length=config.rollout_length, minibatch_size=config.minibatch_size,
+            epochs=config.num_epochs, updates=UPDATES,
+            train_decisions_per_s=t["decisions_per_s"], env_only_decisions_per_s=e["decisions_per_s"],
+            ratio_train_env=t["decisions_per_s"] / e["decisions_per_s"],
+            seconds_per_update=t["seconds"] / UPDATES, compile_s=t["compile_s"],
+            program_mib=t["program_mib"], peak_mib=t["peak_mib"], unvmapped_decisions_per_s=None)
+        if n == 1 and not quick:
+            r["unvmapped_decisions_per_s"] = measure_unvmapped(config)["decisions_per_s"]
+        print(f"train N={n}: {r['train_decisions_per_s']:.3g} decisions/s, env alone "
+              f"{r['env_only_decisions_per_s']:.3g}/s (ratio {r['ratio_train_env']:.2f}), "
+              f"compile {r['compile_s']:.1f}s", flush=True)
+        rows.append(r)
+    return rows

@@ -1,0 +1,58 @@
+"""Smoke test of the benchmarks (bench/): the env and train benchmarks at tiny sizes write rows with the
+expected keys and positive numbers, and the writer makes results.json and results.md from them. One batch
+of 20 envs and one learner keep it to three CPU compiles (the train row's env-only column reuses the env
+row's program); brax is left out (its CPU compile alone takes about a minute)."""
+
+import json
+import math
+import os
+import sys
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # bench/ is not installed
+
+from bench import __main__ as bench_main  # noqa: E402
+from bench import common, env_throughput, train_throughput  # noqa: E402
+
+DEVICE = {"device", "platform", "num_devices", "jax"}
+
+
+def _positive(row, keys):
+    for k in keys:
+        assert isinstance(row[k], (int, float)) and math.isfinite(row[k]) and row[k] > 0, (k, row[k])
+
+
+@pytest.fixture(scope="module")
+def rows():
+    common.COMPILER_OPTIONS["xla_llvm_disable_expensive_passes"] = True  # as `--quick` on CPU
+    try:
+        env = env_throughput.run(quick=True, batches=(20,), variants=False)
+        train = train_throughput.run(quick=True, learners=(1,))
+    finally:
+        common.COMPILER_OPTIONS.clear()
+    return env, train
+
+
+def test_env_row(rows):
+    (r,), _ = rows
+    assert r["bench"] == "env" and r["batch"] == 20 and DEVICE <= set(r)
+    _positive(r, ["env_decisions_per_s", "bare_decisions_per_s", "ratio_env_bare", "env_compile_s"])
+
+
+def test_train_row(rows):
+    _, (r,) = rows
+    assert r["bench"] == "train" and r["learners"] == 1 and r["envs_per_learner"] == 20 and DEVICE <= set(r)
+    _positive(r, ["train_decisions_per_s", "env_only_decisions_per_s", "ratio_train_env", "compile_s",
+                  "seconds_per_update"])
+
+
+def test_results_files(rows, tmp_path):
+    env, train = rows
+    bench_main.write_results(env, str(tmp_path), {"quick": True})
+    kept = bench_main.write_results(train, str(tmp_path), {"quick": True})  # a later --only train run
+    assert kept == 1
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert [r["bench"] for r in data["rows"]] == ["env", "train"] and data["meta"]["platform"] == "cpu"
+    md = (tmp_path / "results.md").read_text()
+    assert "### env" in md and "### train" in md and "| cpu (cpu x1, jax" in md
