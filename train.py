@@ -4,6 +4,8 @@
     python train.py                                   # the paper's agent, a CPU-sized budget
     python train.py --preset mlagents --steps 6e6 --seeds 5 --onset 4e5
     python train.py --sweep critical_period --seeds 20
+    python train.py --env goal_reacher --goals sagg      # goal-conditioned arm, SAGG-RIAC goals
+    python train.py --sweep sagg_reacher --seeds 10      # SAGG vs uniform vs fixed targets vs McSAGG
     python train.py --resume runs/<dir>
 
 This file is intentionally thin: flags -> Config / Hyper / learner table -> sra.sweep.run.
@@ -54,8 +56,11 @@ def parser() -> argparse.ArgumentParser:
                    "(default) is the paper's learner on a budget a 2-core CPU trains in minutes; 'mlagents' "
                    "the paper's full setup (6M steps); a sweep brings its own default")
     g.add_argument("--sweep", default=None, help=f"run a study from sweeps/: {', '.join(SWEEPS)}")
-    g.add_argument("--goals", default=None, help="goal sampler for goal-conditioned envs: "
-                   "sagg | riac | uniform | fixed")
+    g.add_argument("--goals", default=None, help="goal sampler for goal-conditioned envs (--env goal_reacher): "
+                   "sagg | riac | uniform | fixed (the paper's four targets); 'switch' lets each learner's "
+                   "traced Hyper.goal_sampler pick sagg/uniform/fixed (the sagg_reacher sweep uses it)")
+    g.add_argument("--maturation", action="store_true", help="McSAGG's maturational clock: joint command "
+                   "ranges open with competence progress, shoulder before elbow (needs --goals)")
     g = p.add_argument_group("budget and sizes")
     g.add_argument("--steps", type=_steps, default=None, help="learner steps (decisions summed over a "
                    "learner's envs, as ML-Agents counts them); default: the preset's")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import os
-from typing import Callable, List
+from typing import Callable, List, Optional
 
 import numpy as np
 
@@ -60,9 +60,10 @@ def parse_float_list(text: str, flag: str, integer: bool = False) -> List[float]
     return values
 
 
-def _config_from_args(args, parse_value: Callable, default_preset: str) -> Config:
+def _config_from_args(args, parse_value: Callable, default_preset: str, study_config=None) -> Config:
     overrides = {"env": args.env, "env_preset": args.env_preset}
-    env_overrides = []
+    study_config = dict(study_config or {})
+    env_overrides = list(study_config.pop("env_overrides", ()))
     for item in args.env_set:
         if "=" not in item:
             raise UsageError(f"--env-set expects FIELD=VALUE, got {item!r}")
@@ -76,7 +77,25 @@ def _config_from_args(args, parse_value: Callable, default_preset: str) -> Confi
         value = getattr(args, flag, None)
         if value is not None:
             overrides[field] = value
+    if getattr(args, "maturation", False):
+        overrides["maturation"] = True
+    overrides.update(study_config)  # what a study compares (its env, its samplers) is not a flag's to change
     return preset(args.preset or default_preset, **overrides)
+
+
+def _study(name):
+    from sweeps import SWEEPS
+    if name not in SWEEPS:
+        raise UsageError(f"unknown sweep {name!r}; valid sweeps: {', '.join(SWEEPS)}")
+    return SWEEPS[name]
+
+
+def _analyser(study) -> Callable:
+    """The study's own analysis (`analyse(run_dir) -> report path`), else the critical-period one."""
+    if getattr(study, "analyse", None) is not None:
+        return study.analyse
+    from sra import analysis
+    return analysis.analyse
 
 
 def main(args, parse_value: Callable) -> int:
@@ -88,25 +107,27 @@ def main(args, parse_value: Callable) -> int:
         return _resume(args)
     study = None
     if args.sweep is not None:
-        from sweeps import SWEEPS
-        if args.sweep not in SWEEPS:
-            raise UsageError(f"unknown sweep {args.sweep!r}; valid sweeps: {', '.join(SWEEPS)}")
-        study = SWEEPS[args.sweep]
+        study = _study(args.sweep)
         if args.steps is None:
             args.steps = study.DEFAULTS["steps"]
-    config, base = _config_from_args(args, parse_value, study.DEFAULTS["preset"] if study else "cpu")
+    config, base = _config_from_args(args, parse_value, study.DEFAULTS["preset"] if study else "cpu",
+                                     study.DEFAULTS.get("config") if study else None)
     base = base.replace(entropy=np.float32(args.entropy), penalty=np.float32(args.penalty),
                         onset=np.float32(args.onset))
     if args.lr is not None:
         base = base.replace(learning_rate=np.float32(args.lr))
 
+    on_chunk = None
     if study is not None:
         seeds = parse_seeds(args.seeds if args.seeds != "1" else study.DEFAULTS["seeds"])
-        onsets = (parse_float_list(args.onsets, "--onsets", integer=True) if args.onsets
-                  else list(study.DEFAULTS["onsets"]))
-        entropies = (parse_float_list(args.entropies, "--entropies") if args.entropies
-                     else list(study.DEFAULTS["entropies"]))
-        learners = sweep.grid(base, seeds, **study.axes(onsets, entropies))
+        if hasattr(study, "learners"):  # a study with its own conditions
+            learners = study.learners(base, seeds)
+        else:
+            onsets = (parse_float_list(args.onsets, "--onsets", integer=True) if args.onsets
+                      else list(study.DEFAULTS["onsets"]))
+            entropies = (parse_float_list(args.entropies, "--entropies") if args.entropies
+                         else list(study.DEFAULTS["entropies"]))
+            learners = sweep.grid(base, seeds, **study.axes(onsets, entropies))
         name = study.NAME
     else:
         if args.onsets or args.entropies:
@@ -125,10 +146,12 @@ def main(args, parse_value: Callable) -> int:
         "runs", f"{name}-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}")
     every = args.checkpoint_every or max(config.buffer_size, config.total_steps // 10)
     _describe(config, learners, run_dir)
+    if study is not None and hasattr(study, "on_chunk"):
+        on_chunk = study.on_chunk(config, learners, run_dir)
     result = sweep.run(config, learners, run_dir, checkpoint_every=every, stop_after_updates=args.stop_after,
                        progress="lines" if args.no_progress else "bar", log_format=args.log_format, tensorboard=args.tensorboard,
-                       extra={"sweep": study.NAME if study else None})
-    return _finish(result, analyse=study is not None and not args.no_analysis)
+                       extra={"sweep": study.NAME if study else None}, on_chunk=on_chunk)
+    return _finish(result, analyse=_analyser(study) if study is not None and not args.no_analysis else None)
 
 
 def _resume(args) -> int:
@@ -138,10 +161,12 @@ def _resume(args) -> int:
     learners = sweep.Learners.from_json(spec["learners"])
     every = args.checkpoint_every or max(config.buffer_size, config.total_steps // 10)
     print(f"resuming {run_dir}: {learners.size} learner(s), {config.total_steps:,} steps each")
+    study = _study(spec["sweep"]) if spec.get("sweep") else None
+    on_chunk = study.on_chunk(config, learners, run_dir) if study is not None and hasattr(study, "on_chunk") else None
     result = sweep.run(config, learners, run_dir, resume=True, checkpoint_every=every,
                        stop_after_updates=args.stop_after, progress="lines" if args.no_progress else "bar",
-                       log_format=args.log_format, tensorboard=args.tensorboard)
-    return _finish(result, analyse=bool(spec.get("sweep")) and not args.no_analysis)
+                       log_format=args.log_format, tensorboard=args.tensorboard, on_chunk=on_chunk)
+    return _finish(result, analyse=_analyser(study) if study is not None and not args.no_analysis else None)
 
 
 def _describe(config: Config, learners: sweep.Learners, run_dir: str) -> None:
@@ -152,7 +177,7 @@ def _describe(config: Config, learners: sweep.Learners, run_dir: str) -> None:
           f"of {config.buffer_size}), on {len(devs)} {devs[0].platform.upper()} device(s) -> {run_dir}")
 
 
-def _finish(result: sweep.Result, analyse: bool) -> int:
+def _finish(result: sweep.Result, analyse: Optional[Callable] = None) -> int:
     m = result.metrics
     steps = int(m["learner_steps"][0, -1]) if m else 0
     decisions = steps * result.learners.size
@@ -168,13 +193,17 @@ def _finish(result: sweep.Result, analyse: bool) -> int:
 
         print(f"touches per episode: first tenth of training {mean(touches[:, :tenth]):.2f} -> "
               f"last tenth {mean(touches[:, -tenth:]):.2f}")
+        if "goal_reachable_frac" in m:
+            frac, comp = m["goal_reachable_frac"], m["competence"]
+            print(f"goals within reach: first tenth {mean(frac[:, :tenth]):.2f} -> last tenth "
+                  f"{mean(frac[:, -tenth:]):.2f}; competence {mean(comp[:, :tenth]):.2f} -> {mean(comp[:, -tenth:]):.2f}")
     if result.run_dir:
         print(f"results in {result.run_dir}: config.json, metrics.npz (per learner), progress.csv, checkpoints/")
-        if analyse:
+        if analyse is not None:
             try:
-                from sra import analysis
-                report = analysis.analyse(result.run_dir)
+                report = analyse(result.run_dir)
                 print(f"report: {report}")
             except Exception as e:  # the run is saved; the analysis can be rerun by hand
-                print(f"analysis failed ({type(e).__name__}: {e}); rerun: python -m sra.analysis {result.run_dir}")
+                where = getattr(analyse, "__module__", "sra.analysis")
+                print(f"analysis failed ({type(e).__name__}: {e}); rerun: python -m {where} {result.run_dir}")
     return 0

@@ -52,7 +52,22 @@ class Config:
     updates_per_chunk: int = 10
     """Updates per jitted chunk of the host loop (progress, checkpoints happen between chunks)."""
     goals: str = "none"
-    """Goal sampler for goal-conditioned envs: none | sagg | riac | uniform | fixed."""
+    """Goal sampler for goal-conditioned envs (sra.goals): none | sagg | riac | uniform | fixed, or 'switch': each
+    learner uses the sampler that its traced `Hyper.goal_sampler` names (0 sagg, 1 uniform, 2 fixed), so one
+    program compares samplers."""
+    goal_max_leaves: int = 64
+    """Region-tree capacity (SAGG-RIAC / R-IAC): leaves; the tree holds 2 x max_leaves - 1 nodes."""
+    goal_g_max: int = 100
+    """A region holding more than g_max outcomes is split [spec: 100]."""
+    goal_zeta: int = 20
+    """Interest window: the zeta most recent outcomes of a region (even, <= g_max) [spec: 20]."""
+    goal_candidates: int = 16
+    """Candidate split values per goal dimension."""
+    maturation: bool = False
+    """McSAGG's maturational clock: psi in the training state, grown by competence progress, limits each
+    joint's command range (shoulder opens before elbow). Needs a goal sampler."""
+    maturation_window: int = 100
+    """Competences over which the clock measures competence progress (even)."""
 
     @property
     def buffer_size(self) -> int:
@@ -91,8 +106,20 @@ class Config:
             raise ValueError(f"hidden_sizes must be positive widths, got {self.hidden_sizes!r}")
         if self.goals not in GOAL_SAMPLERS:
             raise ValueError(f"unknown goal sampler {self.goals!r}; valid: {', '.join(GOAL_SAMPLERS)}")
+        for name in ("goal_max_leaves", "goal_g_max", "goal_zeta", "goal_candidates", "maturation_window"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if self.maturation and self.goals == "none":
+            raise ValueError("maturation needs a goal sampler (goals != 'none'): the clock grows with the "
+                             "competence of goal attempts")
+        if self.maturation_window < 2 or self.maturation_window % 2:
+            raise ValueError(f"maturation_window must be even and >= 2, got {self.maturation_window!r}")
         from sra import envs  # local import: envs import nothing from here
-        envs.make_config(self.env, self.env_preset, **self.env_kwargs())
+        env_config = envs.make_config(self.env, self.env_preset, **self.env_kwargs())
+        if self.goals != "none" and not hasattr(env_config, "goal_lower"):
+            raise ValueError(f"goals={self.goals!r} needs a goal-conditioned env (goal_reacher); env {self.env!r} "
+                             "has no goals. Use goals='none' for it.")
         return self
 
     def to_json(self) -> Dict[str, Any]:
@@ -115,7 +142,9 @@ def _tuplify(v):
 
 
 ACTIVATIONS = ("swish", "relu", "tanh", "elu")
-GOAL_SAMPLERS = ("none", "sagg", "riac", "uniform", "fixed")
+GOAL_SAMPLERS = ("none", "sagg", "riac", "uniform", "fixed", "switch")
+SWITCH_SAMPLERS = ("sagg", "uniform", "fixed")
+"""With goals='switch', Hyper.goal_sampler indexes this tuple."""
 
 
 @struct.dataclass
@@ -137,6 +166,33 @@ class Hyper:
     """Learner step at which lesson 2 (the movement penalty) starts."""
     penalty: jax.Array = 0.001
     """Movement-penalty coefficient in lesson 2."""
+    # Goal sampler (Config.goals != 'none'); sra.goals.SaggParams.
+    goal_sampler: jax.Array = 0.0
+    """goals='switch' only: which sampler this learner uses, an index into SWITCH_SAMPLERS (0 sagg, 1 uniform,
+    2 fixed)."""
+    goal_p_mode1: jax.Array = 0.7
+    """SAGG mode 1: a region by interest, a uniform goal in it [spec: 0.7]."""
+    goal_p_mode2: jax.Array = 0.2
+    """SAGG mode 2: a uniform goal in the whole box [spec: 0.2]."""
+    goal_p_mode3: jax.Array = 0.1
+    """SAGG mode 3: a region by interest, a goal near its lowest-competence outcome [spec: 0.1]."""
+    goal_sigma: jax.Array = 0.1
+    """Mode 3's sigma as a fraction of the box's range [spec: 0.1]."""
+    # Maturational clock (Config.maturation); sra.goals.MaturationParams.
+    maturation: jax.Array = 1.0
+    """1: the clock limits this learner's joint ranges; 0: the clock runs but every joint keeps its full range
+    (so McSAGG and SAGG learners share one program)."""
+    mat_psi0: jax.Array = 0.1
+    """psi at birth."""
+    mat_lam: jax.Array = 1.0
+    """lambda: psi grows by min(maxinc, lambda x competence progress) per update while the progress is > 0."""
+    mat_maxinc: jax.Array = 0.01
+    """Largest growth of psi per update."""
+    mat_rate_shoulder: jax.Array = 2.0
+    """Proximo-distal opening rates: r_i(psi) = clip(k_i psi, r_min, 1), k_shoulder > k_elbow."""
+    mat_rate_elbow: jax.Array = 1.0
+    mat_r_min: jax.Array = 0.0
+    """Smallest command range of any joint (fraction of the full range)."""
 
     @classmethod
     def create(cls, **kwargs) -> "Hyper":
@@ -169,9 +225,11 @@ PRESETS: Dict[str, Tuple[Dict[str, Any], Dict[str, Any]]] = {
     # Many envs per learner, short rollouts: more parallel work per sequential step for GPUs.
     "fast": ({"num_envs": 256, "rollout_length": 80, "minibatch_size": 2048, "num_epochs": 3,
               "updates_per_chunk": 20}, {}),
-    # Tests: tiny everything.
+    # Tests: tiny everything (the goal tree splits after a dozen outcomes).
     "tiny": ({"num_envs": 4, "rollout_length": 32, "minibatch_size": 64, "num_epochs": 2,
-              "total_steps": 512, "hidden_sizes": (32, 32), "updates_per_chunk": 2}, {}),
+              "total_steps": 512, "hidden_sizes": (32, 32), "updates_per_chunk": 2,
+              "goal_max_leaves": 8, "goal_g_max": 10, "goal_zeta": 4, "goal_candidates": 4,
+              "maturation_window": 8}, {}),
 }
 
 

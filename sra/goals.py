@@ -6,6 +6,10 @@ over learners gives each learner its own tree):
     state = init(...)
     goals = sample(key, state, n, params)                      # goals: [n, D]
     state = update(state, goals, competences, params)          # goals: [n, D], competences: [n]
+    state = update(state, goals, competences, params, valid)   # only where valid [n] holds (a fixed-size buffer)
+
+`make_sampler(kind, lower, upper, targets, config)` puts SAGG-RIAC, R-IAC, uniform and fixed targets behind that
+one interface (`Sampler`), which the training loop (sra.loop) uses.
 
 SAGG-RIAC (`SaggConfig(mode="sagg")`, Baranes & Oudeyer 2013) splits the goal box Y = [lower, upper] into
 axis-aligned regions stored as a binary tree of fixed capacity. Each leaf keeps the time-ordered
@@ -52,6 +56,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any, Callable, Dict, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -503,9 +508,21 @@ def _insert(state: SaggState, x, c) -> SaggState:
     return state.replace(capacity_hits=state.capacity_hits + (over & ~room))
 
 
-def update(state: SaggState, goals, competences, params: SaggParams | None = None) -> SaggState:
+def compact(valid, *arrays):
+    """Stable compaction of a fixed-size batch: the entries where `valid` [n] holds move to the front in their
+    order, the rest become zeros. Returns (count [], compacted arrays, each [n, ...])."""
+    valid = jnp.asarray(valid, bool)
+    slot = jnp.where(valid, jnp.cumsum(valid) - 1, valid.shape[0])  # invalid entries go out of range: dropped
+    return valid.sum(), tuple(jnp.zeros_like(a).at[slot].set(a, mode="drop") for a in arrays)
+
+
+def update(state: SaggState, goals, competences, params: SaggParams | None = None, valid=None) -> SaggState:
     """Insert a batch of outcomes in order. goals: [n, D] (clipped into the goal box), competences: [n] (for R-IAC,
-    −prediction error). `params` is accepted for the samplers' common interface; the tree does not use it."""
+    −prediction error). `params` is accepted for the samplers' common interface; the tree does not use it.
+
+    valid: optional [n] mask; only those entries are inserted, in order. The batch is compacted first and a
+    `lax.while_loop` runs over the valid entries only, so under `vmap` an invalid entry costs no insertion unless
+    another learner of the batch still has valid entries at that position (then it is a select)."""
     goals = jnp.asarray(goals, state.lower.dtype)
     competences = jnp.asarray(competences, state.lower.dtype)
     if goals.ndim != 2 or goals.shape[1] != state.config.dim or competences.shape != goals.shape[:1]:
@@ -513,7 +530,19 @@ def update(state: SaggState, goals, competences, params: SaggParams | None = Non
             f"update needs goals [n, {state.config.dim}] and competences [n]; got {goals.shape} and {competences.shape}"
         )
     goals = jnp.clip(goals, state.lower, state.upper)
-    state, _ = lax.scan(lambda s, gc: (_insert(s, *gc), None), state, (goals, competences))
+    if valid is None:
+        state, _ = lax.scan(lambda s, gc: (_insert(s, *gc), None), state, (goals, competences))
+        return state
+    valid = jnp.asarray(valid)
+    if valid.shape != competences.shape:
+        raise ValueError(f"update's valid mask must have shape {competences.shape}; got {valid.shape}")
+    count, (goals, competences) = compact(valid, goals, competences)
+
+    def body(carry):
+        i, s = carry
+        return i + 1, _insert(s, goals[i], competences[i])
+
+    _, state = lax.while_loop(lambda carry: carry[0] < count, body, (jnp.zeros((), jnp.int32), state))
     return state
 
 
@@ -634,17 +663,27 @@ def maturation_init(params: MaturationParams, window: int = 20) -> MaturationSta
     )
 
 
-def maturation_update(state: MaturationState, competences, params: MaturationParams) -> MaturationState:
+def maturation_update(state: MaturationState, competences, params: MaturationParams, valid=None) -> MaturationState:
     """Push competences [n] (oldest first); then ψ ← min(1, ψ + min(maxinc, λ·CP)) if CP > 0, else ψ stays.
 
     CP = (Σ newer half − Σ older half) / w over the w latest competences (the window, or what there is so far),
-    the signed form of SAGG's interest: positive when competence improves."""
+    the signed form of SAGG's interest: positive when competence improves.
+
+    valid: optional [n] mask; only those competences are pushed, in order. With none valid the clock is left
+    as it was (the same window must not grow ψ twice)."""
     w = state.recent.shape[0]
     competences = jnp.asarray(competences, state.recent.dtype).reshape(-1)
-    recent = jnp.concatenate([state.recent, competences])[-w:]
-    count = jnp.minimum(state.count + competences.shape[0], w)
+    if valid is None:
+        n = competences.shape[0]
+        recent = jnp.concatenate([state.recent, competences])[-w:]
+    else:
+        n, (competences,) = compact(jnp.asarray(valid).reshape(-1), competences)
+        # The w latest of recent ++ competences[:n] are entries [n, n + w) of the concatenation.
+        recent = lax.dynamic_slice(jnp.concatenate([state.recent, competences]), (n,), (w,))
+    count = jnp.minimum(state.count + n, w)
     cp = _progress(recent, jnp.arange(w) >= w - count, w)
-    psi = jnp.where(cp > 0, jnp.minimum(1.0, state.psi + jnp.minimum(params.maxinc, params.lam * cp)), state.psi)
+    grow = (cp > 0) & (n > 0)
+    psi = jnp.where(grow, jnp.minimum(1.0, state.psi + jnp.minimum(params.maxinc, params.lam * cp)), state.psi)
     return MaturationState(psi=psi, recent=recent, count=count, progress=cp)
 
 
@@ -659,3 +698,50 @@ def joint_ranges(psi, rates, r_min=0.0) -> jax.Array:
 def sensor_noise(psi, eps_min, eps_max) -> jax.Array:
     """Sensor noise level ε(ψ) = ε_max − (ε_max − ε_min)·ψ, falling from ε_max at birth to ε_min at maturity."""
     return eps_max - (eps_max - eps_min) * psi
+
+
+# ------------------------------------------------------------------------------------------------ common interface
+
+
+SAMPLERS = ("sagg", "riac", "uniform", "fixed")
+
+
+class Sampler(NamedTuple):
+    """One goal sampler behind the interface the training loop uses (all pure; `n` static)."""
+
+    kind: str
+    init: Callable[[], Any]
+    """() -> state"""
+    sample: Callable[..., jax.Array]
+    """(key, state, n, params: SaggParams) -> goals [n, D]"""
+    update: Callable[..., Any]
+    """(state, goals [n, D], competences [n], params, valid [n] | None) -> state"""
+    stats: Callable[[Any], Dict[str, jax.Array]]
+    """state -> {n_leaves, n_splits, capacity_hits, points_inserted}: scalars"""
+
+
+def _baseline_stats(state) -> Dict[str, jax.Array]:
+    zero = jnp.zeros((), jnp.int32)
+    return {"n_leaves": jnp.ones((), jnp.int32), "n_splits": zero, "capacity_hits": zero, "points_inserted": zero}
+
+
+def make_sampler(kind: str, lower, upper, targets=None, config: SaggConfig | None = None) -> Sampler:
+    """The sampler `kind` over the goal box lower, upper [D]: 'sagg' / 'riac' (a region tree with `config`, whose
+    mode is set to `kind`), 'uniform' (in the box) or 'fixed' (uniformly one of `targets` [K, D])."""
+    if kind in ("sagg", "riac"):
+        dim = int(np.asarray(lower).shape[0])
+        config = dataclasses.replace(config or SaggConfig(dim=dim), mode=kind)
+        if config.dim != dim:
+            raise ValueError(f"SaggConfig.dim={config.dim} but the goal box is {dim}-D")
+        tree_stats = lambda s: {k: v for k, v in stats(s).items()  # noqa: E731
+                                if k in ("n_leaves", "n_splits", "capacity_hits", "points_inserted")}
+        return Sampler(kind, lambda: init(config, lower, upper), sample, update, tree_stats)
+    if kind == "uniform":
+        return Sampler(kind, lambda: uniform_init(lower, upper), uniform_sample,
+                       lambda s, g, c, p=None, valid=None: s, _baseline_stats)
+    if kind == "fixed":
+        if targets is None:
+            raise ValueError("the 'fixed' goal sampler needs the task's targets [K, D]")
+        return Sampler(kind, lambda: targets_init(targets), targets_sample,
+                       lambda s, g, c, p=None, valid=None: s, _baseline_stats)
+    raise ValueError(f"unknown goal sampler {kind!r}; valid: {', '.join(SAMPLERS)}")

@@ -8,6 +8,10 @@ progress (per-condition mean return), appends the metrics, checks for NaNs and c
 sweep state; `run(..., resume=True)` continues from the newest checkpoint and gives the same result as
 never stopping.
 
+`from_conditions(base, seeds, [{name, **hyper fields}, ...])` builds a table of conditions that are not a
+product grid (e.g. the SAGG study's samplers); `run(..., on_chunk=hook)` calls a study's hook after every chunk
+(an evaluation between chunks, snapshots).
+
 A learner's key is `PRNGKey(seed)` whatever its condition (common random numbers across conditions), so
 seed s of any sweep equals a single run with `--seed s` and the same hyperparameters.
 """
@@ -20,7 +24,7 @@ import itertools
 import math
 import os
 import time
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import jax
 import jax.numpy as jnp
@@ -30,7 +34,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from sra import checkpoint as ckpt
 from sra.config import Config, Hyper
 from sra.logging import MetricsLog, Progress
-from sra.loop import cached_trainer
+from sra.loop import cached_trainer, check_hyper
 
 
 class TrainingError(RuntimeError):
@@ -65,8 +69,15 @@ class Learners:
 
     @classmethod
     def from_json(cls, data: Dict[str, Any]) -> "Learners":
+        n = len(data["seed"])
+        values = {k: jnp.asarray(v, jnp.float32) for k, v in data["hyper"].items()}
+        # Runs written before a Hyper field existed get its default for every learner.
+        default = Hyper.create()
+        for f in dataclasses.fields(Hyper):
+            if f.name not in values:
+                values[f.name] = jnp.full((n,), getattr(default, f.name), jnp.float32)
         return cls(data["conditions"], np.asarray(data["condition"], np.int32), np.asarray(data["seed"], np.int64),
-                   Hyper(**{k: jnp.asarray(v, jnp.float32) for k, v in data["hyper"].items()}))
+                   Hyper(**values))
 
 
 def _fmt_steps(x: float) -> str:
@@ -119,6 +130,21 @@ def single(hyper: Hyper, seed: int) -> Learners:
     return grid(hyper, [seed])
 
 
+def from_conditions(base: Hyper, seeds: Sequence[int], conditions: Sequence[Dict[str, Any]]) -> Learners:
+    """Conditions that are not a product of axes: each a dict with a `name` and the Hyper fields it sets,
+    × seeds, condition-major."""
+    parts = []
+    for c in conditions:
+        values = {k: v for k, v in c.items() if k != "name"}
+        part = grid(base.replace(**{k: jnp.float32(v) for k, v in values.items()}) if values else base, seeds)
+        part.conditions[0] = {"name": c.get("name") or condition_name(values), **values}
+        parts.append(part)
+    return Learners([p.conditions[0] for p in parts],
+                    np.concatenate([np.full(p.size, i, np.int32) for i, p in enumerate(parts)]),
+                    np.concatenate([p.seed for p in parts]),
+                    jax.tree.map(lambda *xs: jnp.concatenate(xs), *[p.hyper for p in parts]))
+
+
 # ---------------------------------------------------------------------------------------------- execution
 def _mesh_sharding() -> Tuple[NamedSharding, int]:
     devices = np.asarray(jax.devices())
@@ -144,6 +170,7 @@ class Programs:
     chunk: Any
     sharding: NamedSharding
     padded: int
+    evaluate: Any = None  # with a goal sampler: evaluate(state, hyper, goals [G, D]) -> {name: [L, G]}
 
 
 def compile_programs(config: Config, num_learners: int, sharded: bool = True) -> Programs:
@@ -162,7 +189,8 @@ def _programs(config: Config, padded: int, sharded: bool) -> Programs:
     init = jax.jit(jax.vmap(trainer.init), out_shardings=sharding)
     chunk = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, 0, None)), static_argnums=2,
                     out_shardings=sharding, donate_argnums=0)
-    return Programs(init, chunk, sharding, padded)
+    evaluate = None if trainer.evaluate is None else jax.jit(jax.vmap(trainer.evaluate, in_axes=(0, 0, None)))
+    return Programs(init, chunk, sharding, padded, evaluate)
 
 
 @dataclasses.dataclass
@@ -179,14 +207,19 @@ class Result:
 def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, resume: bool = False,
         checkpoint_every: Optional[int] = None, stop_after_updates: Optional[int] = None,
         progress="bar", log_format: str = "csv", tensorboard: bool = False,
-        sharded: bool = True, summary_freq: Optional[int] = None, extra: Optional[Dict[str, Any]] = None) -> Result:
+        sharded: bool = True, summary_freq: Optional[int] = None, extra: Optional[Dict[str, Any]] = None,
+        on_chunk: Optional[Callable[[int, Any, Any], Optional[Dict[str, np.ndarray]]]] = None) -> Result:
     """Train every learner of `learners` for `config.total_steps`, as one sharded program.
 
     checkpoint_every: learner steps between checkpoints (rounded to whole chunks); None = end only.
     stop_after_updates: stop (with a checkpoint) once this many updates are done — for tests of resume.
     progress: 'bar', 'lines' or False.
+    on_chunk: called after every chunk as on_chunk(updates_done, state, hyper) (padded learner axis) before the
+    state moves on; it may return {name: [L]} values (e.g. an evaluation), stored as that chunk's last update's
+    metric (NaN at the chunk's other updates). It must return the same names every time.
     """
     config = config.validate()
+    check_hyper(config, learners.hyper)
     if summary_freq is None:
         # ML-Agents' 50K-step summaries give the paper's 20 per run in its 5M-6M window; shorter runs keep
         # ~20 summaries in their last sixth.
@@ -242,6 +275,11 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
                 compile_s = time.time() - tc
             _check_finite(metrics, learners, done)
             done += n
+            if on_chunk is not None:
+                for k, v in (on_chunk(done, state, hyper) or {}).items():
+                    column = np.full((learners.size, n), np.nan, np.float32)
+                    column[:, -1] = np.asarray(v)[: learners.size]
+                    metrics[k] = column
             collected.append(metrics)
             summary = ""
             if log is not None:

@@ -261,26 +261,8 @@ class SequentialReacher(Env):
     def step(self, state: State, action: jax.Array) -> State:
         cfg = self.config
         info = state.info
-        action = jnp.clip(action, -cfg.action_clip, cfg.action_clip) * cfg.torque_scale
-        xfrc = jnp.zeros((self.mj_model.nbody, 6), jnp.float32)
-        # Unity's (50 a0, 0, 50 a1) becomes MuJoCo's (50 a0, 50 a1, 0): Unity's y is up.
-        xfrc = xfrc.at[self._upper, 3:5].set(action[:2]).at[self._fore, 3:5].set(action[2:])
-        data = state.pipeline_state.replace(xfrc_applied=xfrc)
-
-        def physics_step(d, _):
-            d = mjx.step(self.mjx_model, d)
-            d = d.replace(qvel=self._clamp_swing_rate(d.qvel))
-            # mjx.step runs the forward pass before integrating: site_xpos is the state at this step's start.
-            return d, d.site_xpos[self._hand]
-
-        data, hands = jax.lax.scan(physics_step, data, None, length=cfg.substeps)
-        # Positions after the last integration (the observation's and the touch test's final state).
-        data = mjx.kinematics(self.mjx_model, data)
-        hand = data.site_xpos[self._hand]
-        # Hand after each physics step of the decision: the touch is tested at every one, as Unity's trigger.
-        hands = jnp.concatenate([hands[1:], hand[None]], axis=0)
-
-        nonfinite = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
+        data, hands, nonfinite = self._simulate(state.pipeline_state, action)
+        hand = hands[-1]
         in_isi = info["isi_left"] > 0
         goal = self._targets[info["active"]]
         dist = jnp.linalg.norm(hands - goal, axis=-1)
@@ -330,6 +312,33 @@ class SequentialReacher(Env):
         return state.replace(pipeline_state=data, obs=obs, reward=f32(reward), done=done,
                              metrics=metrics, info=new_info)
 
+    # ------------------------------------------------------------------ physics (shared with GoalReacher)
+    def _simulate(self, data: mjx.Data, action: jax.Array):
+        """One decision: `action` [4] clipped, scaled to world-frame body torques and held for `substeps`
+        physics steps. Returns (data after the last step with kinematics recomputed, the hand after each
+        physics step [substeps, 3] (the last is the final hand), nonfinite flag [])."""
+        cfg = self.config
+        action = jnp.clip(action, -cfg.action_clip, cfg.action_clip) * cfg.torque_scale
+        xfrc = jnp.zeros((self.mj_model.nbody, 6), jnp.float32)
+        # Unity's (50 a0, 0, 50 a1) becomes MuJoCo's (50 a0, 50 a1, 0): Unity's y is up.
+        xfrc = xfrc.at[self._upper, 3:5].set(action[:2]).at[self._fore, 3:5].set(action[2:])
+        data = data.replace(xfrc_applied=xfrc)
+
+        def physics_step(d, _):
+            d = mjx.step(self.mjx_model, d)
+            d = d.replace(qvel=self._clamp_swing_rate(d.qvel))
+            # mjx.step runs the forward pass before integrating: site_xpos is the state at this step's start.
+            return d, d.site_xpos[self._hand]
+
+        data, hands = jax.lax.scan(physics_step, data, None, length=cfg.substeps)
+        # Positions after the last integration (the observation's and the touch test's final state).
+        data = mjx.kinematics(self.mjx_model, data)
+        hand = data.site_xpos[self._hand]
+        # Hand after each physics step of the decision: the touch is tested at every one, as Unity's trigger.
+        hands = jnp.concatenate([hands[1:], hand[None]], axis=0)
+        nonfinite = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
+        return data, hands, nonfinite
+
     # ------------------------------------------------------------------ task pieces
     def _draw_excluding(self, key: jax.Array, exclude: jax.Array) -> jax.Array:
         logits = jnp.where(jnp.arange(self.config.num_targets) == exclude, -jnp.inf, self._log_probs)
@@ -378,14 +387,17 @@ class SequentialReacher(Env):
         v_fore = v_elbow + jnp.cross(w_fore, com_fore - elbow)
         return w_upper, v_upper, w_fore, v_fore
 
-    def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
+    def _arm_obs(self, data: mjx.Data) -> list:
+        """The arm's part of the observation (indices 0-25), as a list of arrays to concatenate."""
         w_upper, v_upper, w_fore, v_fore = self._body_velocities(data)
         shoulder = data.xanchor[0]
+        return [data.geom_xpos[self._upper_geom] - shoulder, data.xquat[self._upper], w_upper, v_upper,
+                data.geom_xpos[self._fore_geom] - shoulder, data.xquat[self._fore], w_fore, v_fore]
+
+    def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
         goal = self._targets[info["active"]]
         next_onehot = jax.nn.one_hot(info["next"], self.config.num_targets, dtype=jnp.float32)
-        obs = jnp.concatenate([
-            data.geom_xpos[self._upper_geom] - shoulder, data.xquat[self._upper], w_upper, v_upper,
-            data.geom_xpos[self._fore_geom] - shoulder, data.xquat[self._fore], w_fore, v_fore,
+        obs = jnp.concatenate(self._arm_obs(data) + [
             goal, data.site_xpos[self._hand], next_onehot,
             (info["isi_left"] > 0).astype(jnp.float32)[None],
         ])

@@ -92,13 +92,19 @@ class Batched(Wrapper):
         return jax.vmap(self.env.step)(state, action)
 
 
+KEEP = ("penalty_coef", "truncation", "goal_pending", "joint_range")
+"""Info keys that `AutoReset` carries over a reset by default (absent keys are skipped)."""
+
+
 class AutoReset(Wrapper):
     """Restarts finished envs of a batch with a fresh `reset`, drawing new episode randomness.
 
     The returned state of a finished env carries the reset's physics, observation and info, and the
     finishing step's reward, done and metrics (so `ep_*` metrics there are the finished episode's).
-    Info keys in `keep` survive the reset: the curriculum's `penalty_coef`, and `truncation`, which says
-    whether the finishing step hit the time limit (a learner bootstraps there instead of stopping).
+    Info keys in `keep` survive the reset: the curriculum's `penalty_coef`; `truncation`, which says
+    whether the finishing step hit the time limit (a learner bootstraps there instead of stopping); a goal
+    sampler's `goal_pending`, which the env's `after_reset` hook (if it has one) then makes the new episode's
+    goal; the maturational clock's `joint_range`.
     `info["final_obs"]` is the observation the step produced before any reset, so a learner can bootstrap
     the value of a truncated episode from its real last state.
     When no env of the batch is done, a `lax.cond` skips the reset entirely (under an outer vmap over
@@ -106,9 +112,17 @@ class AutoReset(Wrapper):
     state plus a few random draws).
     """
 
-    def __init__(self, env: Env, keep: Sequence[str] = ("penalty_coef", "truncation")):
+    def __init__(self, env: Env, keep: Sequence[str] = KEEP):
         super().__init__(env)
         self.keep = tuple(keep)
+        # A goal-conditioned env starts a reset episode at the kept `goal_pending` through this hook.
+        hook = getattr(self.env.unwrapped, "after_reset", None)
+        self._after_reset = None if hook is None else jax.vmap(hook)
+
+    def after_reset(self, state: State) -> State:
+        """Apply the env's `after_reset` hook (if it has one) to every env of the batch: e.g. start every
+        episode at `info['goal_pending']`."""
+        return state if self._after_reset is None else self._after_reset(state)
 
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
@@ -123,6 +137,8 @@ class AutoReset(Wrapper):
             fresh = self.env.reset(keys)
             fresh_info = dict(fresh.info, final_obs=state.obs)
             fresh_info.update({k: state.info[k] for k in self.keep if k in state.info})
+            fresh = self.after_reset(fresh.replace(info=fresh_info))
+            fresh_info = fresh.info
             done = state.done.astype(bool)
 
             def pick(new, old):
@@ -136,6 +152,36 @@ class AutoReset(Wrapper):
         return jax.lax.cond(jnp.any(state.done > 0), reset_done, lambda s: s, state)
 
 
-def wrap_for_training(env: Env, num_envs: int) -> Env:
-    """The stack the training loop steps: `AutoReset(Batched(EpisodeStats(env), num_envs))`."""
+def wrap_for_training(env: Env, num_envs: int, action_ranges: bool = False) -> Env:
+    """The stack the training loop steps: `AutoReset(Batched(EpisodeStats(env), num_envs))`, with
+    `ActionRange` innermost when `action_ranges` (the maturational clock)."""
+    if action_ranges:
+        env = ActionRange(env)
     return AutoReset(Batched(EpisodeStats(env), num_envs))
+
+
+class ActionRange(Wrapper):
+    """Limits each joint's command range (McSAGG's maturational constraint): a_d ← clip(a_d, −r_j, r_j) for
+    every action dimension d of joint j, with r = `info["joint_range"]` [J] (1.0 = the full range).
+
+    The env declares which joint each action dimension drives in `action_joints` (the reacher: (0, 0, 1, 1),
+    shoulder then elbow). `reset` opens every joint fully; the training loop writes r_j(ψ) before every step
+    (`sra.goals.joint_ranges`) and `AutoReset` keeps it across resets."""
+
+    def __init__(self, env: Env):
+        super().__init__(env)
+        joints = getattr(env.unwrapped, "action_joints", None)
+        if joints is None:
+            raise ValueError(f"{type(env.unwrapped).__name__} declares no `action_joints` (the joint each action "
+                             "dimension drives), which the maturational action range needs")
+        self.action_joints = tuple(int(j) for j in joints)
+        self.num_joints = max(self.action_joints) + 1
+        self._index = jnp.asarray(self.action_joints, jnp.int32)
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        return state.replace(info=dict(state.info, joint_range=jnp.ones((self.num_joints,), jnp.float32)))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        r = state.info["joint_range"][..., self._index]
+        return self.env.step(state, jnp.clip(action, -r, r))

@@ -1,0 +1,247 @@
+"""The goal-conditioned arm: the sequential reacher's physics, a continuous 3-D goal per attempt.
+
+`GoalReacher` reuses `SequentialReacher`'s arm (model, world-frame torques, substeps, swing-rate cap, the arm's
+observation) and replaces its task: each episode the hand must reach a goal drawn from a box Y that on purpose
+extends beyond the arm's reach (13.02 from the shoulder), as in SAGG-RIAC's experiments (Baranes & Oudeyer
+2013, shared/SPEC-sagg.md). With `goals_per_episode` > 1 a touch ends the attempt and the next goal appears.
+
+Where goals come from: `info["goal_pending"]` holds the goal of the next attempt. The training loop overwrites it
+with sampler draws before every env step; `AutoReset` keeps it across the reset and calls `after_reset`, which
+starts the new episode at that goal. Nobody writing it leaves a fresh uniform draw there (made at every reset and
+retarget), so the env also runs alone with uniform goals in Y. Goals are clipped into Y.
+
+Observation (35 float32 values):
+
+    idx     content
+    0-25    the arm, as in the sequential reacher (segment centres, quaternions, angular and linear velocities)
+    26-28   goal position (where the sequential reacher has its active target)
+    29-31   hand position
+    32-34   goal − hand
+
+Reward per decision: `touch_reward` on the attempt's first decision with the hand within `touch_radius` of the
+goal (tested at every physics step), minus `distance_coef × |goal − hand|` (dense shaping; 0 = touch only),
+minus the curriculum's movement penalty `info["penalty_coef"] × displacement`.
+
+Per-decision `metrics` (on the decision that ends an attempt they describe the finished attempt):
+    goal [3], start [3] (hand when the attempt began), outcome [3] (closest or final hand, `outcome`),
+    competence [] (Γ of the outcome so far, `sra.goals.competence`), attempt_done [] (1.0 when this decision ended
+    an attempt with finite physics: the episode's time limit, or a touch that retargets), reachable []
+    (|goal| ≤ reach), dist [] (|goal − hand| after the decision), touched, displacement, penalty, nonfinite.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Tuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from brax.envs.base import State
+
+from sra import goals as G
+from sra.envs.reacher import ReacherConfig, SequentialReacher
+
+STEP_METRICS = ("goal", "start", "outcome", "competence", "attempt_done", "reachable", "dist", "touched",
+                "displacement", "penalty", "nonfinite")
+OUTCOMES = ("closest", "final")
+
+
+@dataclasses.dataclass(frozen=True)
+class GoalReacherConfig(ReacherConfig):
+    """The arm's fields are `ReacherConfig`'s (torque_scale, substeps, dt, angular_drag, max_angular_velocity,
+    action_clip, move_penalty, episode_length, touch_radius); the sequential task's (isi, sequence, target_probs,
+    reward_decay, reward_floor, optimal_position) are unused, except that the fixed-targets baseline aims at
+    `targets()`, the paper's four."""
+
+    episode_length: int = 100
+    """Decisions per episode, then truncation."""
+    touch_radius: float = 2.0
+    """A touch: the hand centre within this distance of the goal at any physics step."""
+    move_penalty: float = 0.0
+    """Movement-penalty coefficient `reset` puts in info['penalty_coef'] (the loop's curriculum overwrites it)."""
+    goal_lower: Tuple[float, float, float] = (-16.0, -16.0, -20.0)
+    """Lower corner of the goal box Y (world frame, shoulder at the origin, z up)."""
+    goal_upper: Tuple[float, float, float] = (16.0, 16.0, 4.0)
+    """Upper corner of Y. With the defaults about 27% of Y lies within reach."""
+    goals_per_episode: int = 1
+    """1: one goal per episode. n > 1: a touch ends the attempt and the next goal (info['goal_pending']) appears,
+    up to n goals per episode; the last stays until the episode ends."""
+    outcome: str = "closest"
+    """The attempt's outcome y_f: 'closest' hand position to the goal so far, or the 'final' one."""
+    competence: str = "normalized"
+    """'normalized': Γ = −|y_g − y_f| / |y_start − y_g| clipped to [−1, 0]; 'squared': −|y_g − y_f|²."""
+    touch_reward: float = 1.0
+    distance_coef: float = 0.01
+    """Dense shaping: −distance_coef × |goal − hand| every decision."""
+
+    def validate(self) -> "GoalReacherConfig":
+        super().validate()
+        lo, hi = np.asarray(self.goal_lower, float), np.asarray(self.goal_upper, float)
+        if lo.shape != (3,) or hi.shape != (3,) or not np.all(lo < hi):
+            raise ValueError(f"goal box needs 3-D goal_lower < goal_upper; got {self.goal_lower!r}, {self.goal_upper!r}")
+        if int(self.goals_per_episode) < 1:
+            raise ValueError(f"goals_per_episode must be >= 1, got {self.goals_per_episode!r}")
+        if self.outcome not in OUTCOMES:
+            raise ValueError(f"outcome must be one of {OUTCOMES}, got {self.outcome!r}")
+        if self.competence not in G.COMPETENCE_KINDS:
+            raise ValueError(f"competence must be one of {G.COMPETENCE_KINDS}, got {self.competence!r}")
+        if self.touch_radius <= 0 or self.distance_coef < 0:
+            raise ValueError(f"touch_radius must be > 0 and distance_coef >= 0; got {self.touch_radius!r}, "
+                             f"{self.distance_coef!r}")
+        return self
+
+
+PRESETS = {"paper": {}}
+
+
+class GoalReacher(SequentialReacher):
+    """The sequential reacher's arm reaching continuous goals (brax `Env` interface, MJX physics)."""
+
+    goal_conditioned = True
+    action_joints = (0, 0, 1, 1)
+    """Joint pair (0 shoulder, 1 elbow) that each action dimension drives: the maturation wrapper's grouping."""
+
+    def __init__(self, config: GoalReacherConfig = GoalReacherConfig()):
+        super().__init__(config)
+        m = self.mj_model
+        # Shoulder-to-elbow plus elbow-to-hand: 7.02 + 6.0 = 13.02 for the paper's arm.
+        self.reach = float(np.linalg.norm(m.body_pos[self._fore]) + np.linalg.norm(m.site_pos[self._hand]))
+        self.goal_lower = np.asarray(config.goal_lower, np.float32)
+        self.goal_upper = np.asarray(config.goal_upper, np.float32)
+        self._lo, self._hi = jnp.asarray(self.goal_lower), jnp.asarray(self.goal_upper)
+
+    @property
+    def observation_size(self) -> int:
+        return 35
+
+    @property
+    def goal_dim(self) -> int:
+        return 3
+
+    def fixed_targets(self) -> np.ndarray:
+        """[4, 3] the sequential task's targets: the fixed-targets baseline's goals."""
+        return self.config.targets().astype(np.float32)
+
+    def uniform_goal(self, key: jax.Array) -> jax.Array:
+        return self._lo + jax.random.uniform(key, (3,)) * (self._hi - self._lo)
+
+    def reachable(self, goal: jax.Array) -> jax.Array:
+        """|goal| ≤ reach (from the shoulder, the origin): [..., 3] -> [...]."""
+        return jnp.linalg.norm(goal, axis=-1) <= self.reach
+
+    # ------------------------------------------------------------------ brax Env interface
+    def reset(self, rng: jax.Array) -> State:
+        rng, k_goal, k_pending = jax.random.split(rng, 3)
+        data = self._init_data
+        hand = data.site_xpos[self._hand]
+        goal = self.uniform_goal(k_goal)
+        info = {
+            "rng": rng,
+            "goal": goal,
+            "goal_pending": self.uniform_goal(k_pending),
+            "start": hand,
+            "best_pos": hand,
+            "best_dist": jnp.linalg.norm(hand - goal),
+            "touched": jnp.bool_(False),
+            "attempt": jnp.int32(0),
+            "t": jnp.int32(0),
+            "penalty_coef": jnp.float32(self.config.move_penalty),
+            "truncation": jnp.float32(0.0),
+            "hand": hand,
+        }
+        zero = jnp.float32(0.0)
+        metrics = {"goal": goal, "start": hand, "outcome": hand,
+                   "competence": G.competence(goal, hand, hand, self.config.competence).astype(jnp.float32),
+                   "reachable": self.reachable(goal).astype(jnp.float32)}
+        metrics.update({k: zero for k in STEP_METRICS if k not in metrics})
+        return State(data, self._obs(data, info), zero, zero, metrics, info)
+
+    def after_reset(self, state: State) -> State:
+        """Start the (freshly reset) episode at `info['goal_pending']` and draw a new uniform pending goal.
+        `AutoReset` calls this on every env it resets (the pending goal survives the reset in its `keep`)."""
+        return self.with_goal(state, state.info["goal_pending"])
+
+    def with_goal(self, state: State, goal: jax.Array) -> State:
+        """A new attempt at `goal` [3] (clipped into Y) from the current hand position."""
+        info = state.info
+        rng, key = jax.random.split(info["rng"])
+        hand = info["hand"]
+        goal = jnp.clip(jnp.asarray(goal, jnp.float32), self._lo, self._hi)
+        info = dict(info, rng=rng, goal=goal, goal_pending=self.uniform_goal(key), start=hand, best_pos=hand,
+                    best_dist=jnp.linalg.norm(hand - goal), touched=jnp.bool_(False))
+        return state.replace(obs=self._obs(state.pipeline_state, info), info=info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        cfg = self.config
+        info = state.info
+        data, hands, nonfinite = self._simulate(state.pipeline_state, action)
+        hand = hands[-1]
+        goal = info["goal"]
+
+        dists = jnp.linalg.norm(hands - goal, axis=-1)  # [substeps]
+        k = jnp.argmin(dists)
+        closer = dists[k] < info["best_dist"]
+        best_dist = jnp.where(closer, dists[k], info["best_dist"])
+        best_pos = jnp.where(closer, hands[k], info["best_pos"])
+        touched = ~info["touched"] & (dists[k] < cfg.touch_radius) & ~nonfinite
+        dist = dists[-1]
+        displacement = jnp.linalg.norm(hand - info["hand"])
+        penalty = info["penalty_coef"] * displacement
+        reward = jnp.where(touched, cfg.touch_reward, 0.0) - cfg.distance_coef * dist - penalty
+        reward = jnp.where(nonfinite, 0.0, reward)
+
+        outcome = best_pos if cfg.outcome == "closest" else hand
+        comp = G.competence(goal, outcome, info["start"], cfg.competence)
+        t = info["t"] + 1
+        truncated = (t >= cfg.episode_length) & ~nonfinite
+        retarget = touched & (info["attempt"] + 1 < cfg.goals_per_episode) & ~truncated
+        attempt_done = truncated | retarget
+
+        # A touch that retargets starts the next attempt at the pending goal, from where the hand is now.
+        rng, key = jax.random.split(info["rng"])
+        new_goal = jnp.clip(info["goal_pending"], self._lo, self._hi)
+        next_goal = jnp.where(retarget, new_goal, goal)
+        new_info = dict(info)
+        new_info.update(
+            rng=rng,
+            goal=next_goal,
+            goal_pending=jnp.where(retarget, self.uniform_goal(key), info["goal_pending"]),
+            start=jnp.where(retarget, hand, info["start"]),
+            best_pos=jnp.where(retarget, hand, best_pos),
+            best_dist=jnp.where(retarget, jnp.linalg.norm(hand - new_goal), best_dist),
+            touched=jnp.where(retarget, False, info["touched"] | touched),
+            attempt=(info["attempt"] + retarget).astype(jnp.int32),
+            t=t,
+            hand=hand,
+            truncation=truncated.astype(jnp.float32),
+        )
+        f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+        metrics = dict(state.metrics)
+        metrics.update({
+            "goal": goal, "start": info["start"], "outcome": f32(outcome), "competence": f32(comp),
+            "attempt_done": f32(attempt_done), "reachable": f32(self.reachable(goal)), "dist": f32(dist),
+            "touched": f32(touched), "displacement": f32(displacement), "penalty": f32(penalty),
+            "nonfinite": f32(nonfinite),
+        })
+        obs = jnp.where(nonfinite, 0.0, self._obs(data, new_info))
+        done = (truncated | nonfinite).astype(jnp.float32)
+        return state.replace(pipeline_state=data, obs=obs, reward=f32(reward), done=done, metrics=metrics,
+                             info=new_info)
+
+    def _obs(self, data, info: dict) -> jax.Array:
+        hand = data.site_xpos[self._hand]
+        goal = info["goal"]
+        return jnp.concatenate(self._arm_obs(data) + [goal, hand, goal - hand]).astype(jnp.float32)
+
+
+def held_out_goals(env: GoalReacher, n: int = 32, seed: int = 0, inner: float = 3.0, margin: float = 1.0) -> np.ndarray:
+    """[n, 3] held-out reachable goals: uniform in Y (seeded, so fixed) and at distance [inner, reach − margin]
+    from the shoulder."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        g = env.goal_lower + rng.random((4 * n, 3)) * (env.goal_upper - env.goal_lower)
+        r = np.linalg.norm(g, axis=1)
+        out.extend(g[(r >= inner) & (r <= env.reach - margin)])
+    return np.asarray(out[:n], np.float32)

@@ -1,0 +1,334 @@
+"""SAGG-RIAC vs uniform goals vs fixed targets (vs McSAGG) on the goal-conditioned arm (Baranes & Oudeyer 2013).
+
+Four conditions × seeds, one batched program: the sampler is a traced choice (`Config.goals='switch'`, each
+learner's `Hyper.goal_sampler` picks SAGG-RIAC, uniform or the paper's four fixed targets; under vmap every
+learner pays for all three samplers, which costs little next to the physics) and the maturational clock runs for
+everyone with `Hyper.maturation` = 1 only for McSAGG, so the whole study compiles once.
+
+    python train.py --sweep sagg_reacher                       # 4 conditions x 10 seeds, 3M steps each
+    python train.py --sweep sagg_reacher --seeds 2 --steps 50000 --preset tiny    # a smoke run
+
+Besides the per-update metrics, after every chunk `on_chunk` (a) evaluates the deterministic policy on 32 fixed
+held-out reachable goals (`eval_error`: final hand distance; `eval_closest`: closest over the episode; the body as
+it is at that age, i.e. McSAGG with its current joint ranges) and (b) at about eight points of training saves
+every learner's SAGG tree under snapshots/ (for uniform and fixed learners an observer tree of their outcomes).
+`analyse(run_dir)` writes the figures and REPORT.md:
+  fig_reachable.png  fraction of sampled goals within reach over training
+  fig_eval_error.png reaching error on the held-out goals vs learner steps
+  fig_mcsagg.png     McSAGG vs SAGG: error, competence, ψ and the joint ranges
+  fig_regions.png    a SAGG learner's region splits at several times, leaf boxes projected on x–y and x–z
+  fig_maps.png       interest and competence of the leaves, slices through the shoulder (y = 0) and z = −8
+
+    python -m sweeps.sagg_reacher RUN_DIR    # rerun the analysis
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import sys
+from typing import Dict, List, Optional
+
+import numpy as np
+
+NAME = "sagg_reacher"
+DESCRIPTION = "SAGG-RIAC vs uniform goals vs fixed targets vs McSAGG on the goal-conditioned arm, x seeds"
+DEFAULTS = {
+    "preset": "cpu",            # 20 envs x 256-decision rollouts
+    "steps": 3_000_000,
+    "seeds": 10,
+    # 256 leaves: at ~50 attempts per update a 64-leaf tree is full after ~450K steps (measured, CPU).
+    "config": {"env": "goal_reacher", "goals": "switch", "maturation": True, "goal_max_leaves": 256},
+}
+CONDITIONS = (
+    {"name": "SAGG-RIAC", "goal_sampler": 0.0, "maturation": 0.0},
+    {"name": "uniform", "goal_sampler": 1.0, "maturation": 0.0},
+    {"name": "fixed targets", "goal_sampler": 2.0, "maturation": 0.0},
+    {"name": "McSAGG", "goal_sampler": 0.0, "maturation": 1.0},
+)
+NUM_TEST_GOALS = 32
+NUM_SNAPSHOTS = 8
+
+
+def learners(base, seeds):
+    """The study's learner table: CONDITIONS × seeds (no movement penalty: this study has no curriculum)."""
+    from sra import sweep
+    base = base.replace(penalty=np.float32(0.0), onset=np.float32(0.0))
+    return sweep.from_conditions(base, seeds, [dict(c) for c in CONDITIONS])
+
+
+def eval_goal_set(config) -> np.ndarray:
+    from sra.envs.goal_reacher import held_out_goals
+    from sra.loop import cached_trainer
+    return held_out_goals(cached_trainer(config).env, NUM_TEST_GOALS)
+
+
+def on_chunk(config, learners_table, run_dir: Optional[str]):
+    """The per-chunk hook for `sra.sweep.run`: evaluation on the held-out goals, tree snapshots."""
+    import jax
+
+    from sra import goals as G
+    from sra.sweep import compile_programs
+
+    programs = compile_programs(config, learners_table.size)
+    goals = jax.numpy.asarray(eval_goal_set(config))
+    total = config.num_updates
+    marks = sorted({max(1, int(round(total * (i + 1) / NUM_SNAPSHOTS))) for i in range(NUM_SNAPSHOTS)})
+    saved = set()
+    n = learners_table.size
+
+    @jax.jit
+    def describe(trees):
+        buf = jax.vmap(G.chronological)(trees)
+        counts = buf.valid.sum(-1)
+        mean_comp = (buf.comp * buf.valid).sum(-1) / jax.numpy.maximum(counts, 1)
+        return {"bounds": trees.bounds, "is_leaf": trees.is_leaf, "n_nodes": trees.n_nodes,
+                "interest": jax.vmap(G.interest)(trees), "mean_competence": mean_comp, "count": counts}
+
+    def hook(done: int, state, hyper) -> Dict[str, np.ndarray]:
+        ev = jax.device_get(programs.evaluate(state, hyper, goals))
+        if run_dir is not None and any(m <= done and m not in saved for m in marks):
+            saved.update(m for m in marks if m <= done)
+            trees = state.goals[0] if isinstance(state.goals, tuple) else state.goals
+            snap = {k: np.asarray(v)[:n] for k, v in jax.device_get(describe(trees)).items()}
+            snap.update(eval_error=np.asarray(ev["eval_error"])[:n], test_goals=np.asarray(goals),
+                        update=np.int64(done), learner_steps=np.int64(done * config.buffer_size))
+            os.makedirs(os.path.join(run_dir, "snapshots"), exist_ok=True)
+            path = os.path.join(run_dir, "snapshots", f"tree_{done:06d}.npz")
+            np.savez_compressed(path + ".tmp.npz", **snap)
+            os.replace(path + ".tmp.npz", path)
+        return {"eval_error": np.asarray(ev["eval_error"]).mean(-1), "eval_closest": np.asarray(ev["eval_closest"]).mean(-1)}
+
+    return hook
+
+
+# ---------------------------------------------------------------------------------------------- analysis
+def _load(run_dir: str):
+    with open(os.path.join(run_dir, "config.json")) as f:
+        spec = json.load(f)
+    with np.load(os.path.join(run_dir, "metrics.npz")) as data:
+        metrics = {k: data[k] for k in data.files}
+    snaps = []
+    for path in sorted(glob.glob(os.path.join(run_dir, "snapshots", "tree_*.npz"))):
+        with np.load(path) as data:
+            snaps.append({k: data[k] for k in data.files})
+    return spec, metrics, snaps
+
+
+def _by_condition(spec, metrics):
+    names = [c["name"] for c in spec["conditions"]]
+    cond = np.asarray(metrics["condition"])
+    return names, {name: cond == i for i, name in enumerate(names)}
+
+
+def _curve(x: np.ndarray, rows: np.ndarray):
+    """Mean and standard error over learners at the columns where any learner has a value."""
+    cols = np.isfinite(rows).any(axis=0)
+    r = rows[:, cols]
+    n = np.isfinite(r).sum(0)
+    mean = np.nanmean(r, axis=0)
+    se = np.nanstd(r, axis=0) / np.sqrt(np.maximum(n, 1))
+    return x[cols], mean, se
+
+
+def _late(rows: np.ndarray, frac: float = 0.2) -> np.ndarray:
+    """Each learner's mean over the last `frac` of its valued columns."""
+    out = []
+    for r in rows:
+        v = r[np.isfinite(r)]
+        out.append(np.mean(v[-max(1, int(round(frac * len(v)))):]) if len(v) else np.nan)
+    return np.asarray(out)
+
+
+def _welch(a, b):
+    from scipy import stats
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    if len(a) < 2 or len(b) < 2:
+        return np.nan, np.nan
+    t = stats.ttest_ind(a, b, equal_var=False)
+    return float(t.statistic), float(t.pvalue)
+
+
+def _plot_curves(ax, x, metrics, key, groups, names, ylabel):
+    for name in names:
+        if key not in metrics or not groups[name].any():
+            continue
+        xs, m, se = _curve(x, metrics[key][groups[name]])
+        line, = ax.plot(xs, m, label=name)
+        ax.fill_between(xs, m - se, m + se, color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("learner steps")
+    ax.set_ylabel(ylabel)
+
+
+def _leaf_slice(snap, i, axes, fixed_axis, fixed_value, values, res=120, lower=None, upper=None):
+    """[res, res] image of `values` of the leaf containing each grid point of a plane (axes (a, b), the third
+    coordinate fixed); NaN outside every leaf."""
+    bounds, leaf = snap["bounds"][i], snap["is_leaf"][i]
+    a, b = axes
+    ga = np.linspace(lower[a], upper[a], res, endpoint=False) + (upper[a] - lower[a]) / (2 * res)
+    gb = np.linspace(lower[b], upper[b], res, endpoint=False) + (upper[b] - lower[b]) / (2 * res)
+    pa, pb = np.meshgrid(ga, gb)
+    pts = np.zeros(pa.shape + (3,))
+    pts[..., a], pts[..., b], pts[..., fixed_axis] = pa, pb, fixed_value
+    img = np.full(pa.shape, np.nan)
+    for n in np.flatnonzero(leaf):
+        lo, hi = bounds[n, 0], bounds[n, 1]
+        # Cell centres never lie on Y's (closed) upper faces, so the half-open test places each in one leaf.
+        img[np.all((pts >= lo) & (pts < hi), axis=-1)] = values[n]
+    return img
+
+
+def analyse(run_dir: str) -> str:
+    """Figures and REPORT.md for a sagg_reacher run directory; returns the report's path."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Rectangle
+
+    spec, metrics, snaps = _load(run_dir)
+    names, groups = _by_condition(spec, metrics)
+    x = np.asarray(metrics["learner_steps"], np.float64)
+    env_cfg = dict(spec["config"].get("env_overrides", []))
+    lower = np.asarray(env_cfg.get("goal_lower", (-16.0, -16.0, -20.0)), float)
+    upper = np.asarray(env_cfg.get("goal_upper", (16.0, 16.0, 4.0)), float)
+    reach = 13.02
+    figures: List[str] = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        fig.savefig(os.path.join(run_dir, name), dpi=110)
+        plt.close(fig)
+        figures.append(name)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    _plot_curves(ax, x, metrics, "goal_reachable_frac", groups, names, "fraction of sampled goals within reach")
+    ax.axhline(_uniform_reachable_fraction(lower, upper, reach), color="k", ls=":", lw=1, label="uniform (volume)")
+    ax.legend()
+    save(fig, "fig_reachable.png")
+
+    fig, axs = plt.subplots(1, 2, figsize=(10, 4))
+    _plot_curves(axs[0], x, metrics, "eval_error", groups, names, "final distance to held-out goal")
+    _plot_curves(axs[1], x, metrics, "competence", groups, names, "competence of training attempts")
+    axs[0].legend()
+    save(fig, "fig_eval_error.png")
+
+    mc = [n for n in ("SAGG-RIAC", "McSAGG") if n in groups]
+    fig, axs = plt.subplots(1, 3, figsize=(14, 4))
+    _plot_curves(axs[0], x, metrics, "eval_error", groups, mc, "final distance to held-out goal")
+    _plot_curves(axs[1], x, metrics, "psi", groups, mc, "ψ (SAGG-RIAC's clock runs but limits nothing)")
+    for key, ls in (("range_shoulder", "-"), ("range_elbow", "--")):
+        if key in metrics and "McSAGG" in groups and groups["McSAGG"].any():
+            xs, m, _ = _curve(x, metrics[key][groups["McSAGG"]])
+            axs[2].plot(xs, m, ls=ls, label=f"McSAGG {key.split('_')[1]}")
+    axs[2].set_xlabel("learner steps")
+    axs[2].set_ylabel("joint command range")
+    axs[0].legend()
+    axs[2].legend()
+    save(fig, "fig_mcsagg.png")
+
+    if snaps:
+        sagg = np.flatnonzero(groups.get("SAGG-RIAC", np.zeros_like(metrics["condition"], bool)))
+        i = int(sagg[0]) if sagg.size else 0
+        times = snaps if len(snaps) <= 4 else [snaps[j] for j in np.linspace(0, len(snaps) - 1, 4).astype(int)]
+        fig, axs = plt.subplots(2, len(times), figsize=(3.6 * len(times), 7), squeeze=False)
+        for col, snap in enumerate(times):
+            bounds, leaf = snap["bounds"][i], snap["is_leaf"][i]
+            for row, (a, b, label) in enumerate(((0, 1, "x–y"), (0, 2, "x–z"))):
+                ax = axs[row, col]
+                for n in np.flatnonzero(leaf):
+                    lo, hi = bounds[n, 0], bounds[n, 1]
+                    ax.add_patch(Rectangle((lo[a], lo[b]), hi[a] - lo[a], hi[b] - lo[b], fill=False, lw=0.6,
+                                           alpha=0.5, color="C0"))
+                ax.add_patch(Circle((0, 0), reach, fill=False, ls="--", color="k", lw=1))
+                ax.set_xlim(lower[a], upper[a])
+                ax.set_ylim(lower[b], upper[b])
+                ax.set_aspect("equal")
+                ax.set_title(f"{label}, {int(snap['learner_steps']):,} steps, {int(leaf.sum())} leaves", fontsize=8)
+        fig.suptitle(f"region splits of {names[int(metrics['condition'][i])]} learner {i} (seed "
+                     f"{int(metrics['seed'][i])}); dashed: reach {reach}")
+        save(fig, "fig_regions.png")
+
+        last = snaps[-1]
+        show = [n for n in ("SAGG-RIAC", "uniform") if n in groups and groups[n].any()]
+        fig, axs = plt.subplots(len(show) or 1, 4, figsize=(16, 3.8 * max(1, len(show))), squeeze=False)
+        for row, name in enumerate(show):
+            i = int(np.flatnonzero(groups[name])[0])
+            for col, (key, (a, b, fixed, value), cmap) in enumerate((
+                    ("interest", (0, 2, 1, 0.0), "viridis"), ("interest", (0, 1, 2, -8.0), "viridis"),
+                    ("mean_competence", (0, 2, 1, 0.0), "magma"), ("mean_competence", (0, 1, 2, -8.0), "magma"))):
+                img = _leaf_slice(last, i, (a, b), fixed, value, last[key][i], lower=lower, upper=upper)
+                ax = axs[row, col]
+                im = ax.imshow(img, origin="lower", extent=(lower[a], upper[a], lower[b], upper[b]), cmap=cmap)
+                ax.add_patch(Circle((0, 0), reach if fixed == 1 else np.sqrt(max(reach**2 - 64, 0)), fill=False,
+                                    ls="--", color="w", lw=1))
+                ax.set_title(f"{name}: {key.replace('_', ' ')}, {'xyz'[fixed]} = {value:g}", fontsize=8)
+                fig.colorbar(im, ax=ax, shrink=0.8)
+        fig.suptitle(f"leaf interest and competence after {int(last['learner_steps']):,} steps (the uniform "
+                     "learner's tree only observes its outcomes)")
+        save(fig, "fig_maps.png")
+
+    path = os.path.join(run_dir, "REPORT.md")
+    with open(path, "w") as f:
+        f.write(render_report(spec, metrics, snaps, names, groups, lower, upper, reach, figures))
+    return path
+
+
+def _uniform_reachable_fraction(lower, upper, reach, n=200_000) -> float:
+    pts = lower + np.random.default_rng(0).random((n, 3)) * (upper - lower)
+    return float(np.mean(np.linalg.norm(pts, axis=1) <= reach))
+
+
+def render_report(spec, metrics, snaps, names, groups, lower, upper, reach, figures) -> str:
+    steps = int(np.asarray(metrics["learner_steps"])[-1])
+    cfg = spec["config"]
+    lines = [f"# SAGG-RIAC on the goal-conditioned arm ({NAME})", "",
+             f"{len(metrics['seed'])} learners, {steps:,} learner steps each ({cfg['num_envs']} envs x "
+             f"{cfg['rollout_length']}-decision rollouts), goal box {lower.tolist()} – {upper.tolist()}, reach {reach}; "
+             f"a uniform goal lands within reach with probability {_uniform_reachable_fraction(lower, upper, reach):.3f}.",
+             "Late = each learner's mean over the last 20% of its values; ± = SD over seeds.", "",
+             "| condition | learners | goals within reach (late) | competence (late) | held-out error (late) | "
+             "held-out closest (late) | leaves (end) |", "|---|---|---|---|---|---|---|"]
+    late = {}
+    for name in names:
+        sel = groups[name]
+        row = [name, str(int(sel.sum()))]
+        for key in ("goal_reachable_frac", "competence", "eval_error", "eval_closest"):
+            v = _late(metrics[key][sel]) if key in metrics else np.full(sel.sum(), np.nan)
+            late[(name, key)] = v
+            row.append(f"{np.nanmean(v):.3f} ± {np.nanstd(v):.3f}" if np.isfinite(v).any() else "n/a")
+        leaves = metrics["goal_leaves"][sel][:, -1] if "goal_leaves" in metrics else np.full(sel.sum(), np.nan)
+        row.append(f"{np.nanmean(leaves):.1f}")
+        lines.append("| " + " | ".join(row) + " |")
+    lines += ["", "## What held", ""]
+
+    def claim(text, a, b, key, greater):
+        if (a, key) not in late or (b, key) not in late:
+            return
+        va, vb = late[(a, key)], late[(b, key)]
+        t, p = _welch(va, vb)
+        ma, mb = np.nanmean(va), np.nanmean(vb)
+        held = np.isfinite(p) and p < 0.05 and ((ma > mb) if greater else (ma < mb))
+        verdict = "held" if held else ("not shown" if np.isfinite(p) else "untested (too few learners)")
+        lines.append(f"- {text}: {a} {ma:.3f} vs {b} {mb:.3f} (Welch t = {t:.2f}, p = {p:.3g}) — **{verdict}**.")
+
+    claim("(a) SAGG-RIAC samples more goals within reach than uniform goals", "SAGG-RIAC", "uniform",
+          "goal_reachable_frac", True)
+    claim("(b) SAGG-RIAC reaches held-out goals more accurately than uniform goals", "SAGG-RIAC", "uniform",
+          "eval_error", False)
+    claim("(b) SAGG-RIAC reaches held-out goals more accurately than the fixed targets", "SAGG-RIAC",
+          "fixed targets", "eval_error", False)
+    claim("(c) McSAGG reaches held-out goals more accurately than SAGG-RIAC", "McSAGG", "SAGG-RIAC",
+          "eval_error", False)
+    if "psi" in metrics and "McSAGG" in groups:
+        psi = metrics["psi"][groups["McSAGG"]][:, -1]
+        lines.append(f"- McSAGG's ψ at the end: {np.nanmean(psi):.3f} ± {np.nanstd(psi):.3f} (from "
+                     f"{np.nanmean(metrics['psi'][groups['McSAGG']][:, 0]):.3f}).")
+    lines += ["", "Short CPU runs are smoke tests of the pipeline, not evidence either way: the claims need the full "
+              "budget and seeds.", "", "## Figures", ""]
+    lines += [f"![{f}]({f})" for f in figures]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(analyse(sys.argv[1]))
