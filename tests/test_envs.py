@@ -336,6 +336,17 @@ def test_brax_ppo_trains_on_the_env(monkeypatch):
     wrapped = brax_training.wrap(env, episode_length=20)
     s = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
     assert s.obs.shape == (2, 37)
+
+    @jax.jit
+    def roll(s):
+        def body(s, _):
+            s = wrapped.step(s, jnp.zeros((2, 4)))
+            return s, s.done
+        return jax.lax.scan(body, s, None, length=45)
+
+    _, done = roll(s)
+    # brax's cached auto-reset does not reset the env's info; episodes must still end only at the limit.
+    assert np.flatnonzero(np.asarray(done[:, 0])).tolist() == [19, 39]
     _, params, metrics = brax_ppo.train(
         environment=env, num_timesteps=640, episode_length=20, num_envs=8, batch_size=8,
         num_minibatches=2, unroll_length=5, num_updates_per_batch=1, num_evals=2, seed=0,

@@ -285,7 +285,9 @@ class SequentialReacher(Env):
         pos = jnp.where(appears, new_pos, info["seq_pos"])
         n = jnp.where(appears, 0, jnp.where(in_isi | touched, n, n + 1))
 
-        t = info["t"] + 1
+        # The clock wraps so that an outer auto-reset that restores only physics and observation (brax's,
+        # Playground's) still ends every episode at the limit; sra's AutoReset resets it to 0 anyway.
+        t = info["t"] % cfg.episode_length + 1
         truncated = (t >= cfg.episode_length) & ~nonfinite
         done = (truncated | nonfinite).astype(jnp.float32)
         reward = jnp.where(nonfinite, 0.0, reward)
