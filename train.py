@@ -14,8 +14,6 @@ This file is intentionally thin: flags -> Config / Hyper / learner table -> sra.
 from __future__ import annotations
 
 import argparse
-import datetime
-import os
 import sys
 
 

@@ -8,7 +8,6 @@ Steps are counted as ML-Agents counted them: a learner's decisions summed over i
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from typing import Any, Dict, Optional, Tuple
 

@@ -10,7 +10,7 @@ of lr, epsilon and beta over `schedule_steps` learner steps.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Dict, NamedTuple, Sequence, Tuple
+from typing import Any, Callable, Dict, NamedTuple, Sequence
 
 import flax.linen as nn
 import jax

@@ -10,7 +10,6 @@ import pytest
 from scipy import optimize, stats
 
 import sra.envs as envs
-from sra.envs import reacher
 from sra.envs.wrappers import EPISODE_METRICS, wrap_for_training
 
 

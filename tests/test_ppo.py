@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sra import ppo
-from sra.config import Hyper, preset
+from sra.config import preset
 from sra.loop import make_train
 
 import probe_envs  # noqa: F401  (registers the probe envs)
