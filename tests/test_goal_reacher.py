@@ -16,6 +16,7 @@ from sra import sweep
 from sra.config import preset
 from sra.envs.goal_reacher import held_out_goals
 from sra.envs.wrappers import wrap_for_training
+from cli_helpers import train_main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EPISODE = 3
@@ -221,20 +222,9 @@ def test_evaluation_on_held_out_goals(run2):
     assert np.all(ev["eval_closest"] <= ev["eval_error"] + 1e-5)
 
 
-def _train_main(*args):
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("train_cli", os.path.join(ROOT, "train.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    try:
-        return mod.main(list(args))
-    except SystemExit as e:  # argparse's own errors
-        return e.code
-
-
 def test_train_py_goal_reacher_end_to_end(tmp_path, run2, capsys):
     out = tmp_path / "run"
-    rc = _train_main("--env", "goal_reacher", "--goals", "sagg", "--maturation", "--preset", "tiny",
+    rc = train_main("--env", "goal_reacher", "--goals", "sagg", "--maturation", "--preset", "tiny",
                      "--steps", str(STEPS), "--env-set", "episode_length=8", "--seeds", "2", "--penalty", "0",
                      "--out", str(out), "--no-progress")
     assert rc == 0, capsys.readouterr().err[-2000:]
@@ -242,5 +232,5 @@ def test_train_py_goal_reacher_end_to_end(tmp_path, run2, capsys):
     with np.load(out / "metrics.npz") as data:
         assert data["goal_reachable_frac"].shape == (2, 6)
         np.testing.assert_array_equal(data["attempts"], run2[1].metrics["attempts"])
-    assert _train_main("--goals", "sagg", "--preset", "tiny") == 2  # the sequential reacher has no goals
+    assert train_main("--goals", "sagg", "--preset", "tiny") == 2  # the sequential reacher has no goals
     assert "needs a goal-conditioned env" in capsys.readouterr().err

@@ -14,6 +14,7 @@ from sra import sweep
 from sra.checkpoint import CheckpointError
 from sra.config import Config, Hyper, preset
 from sra.loop import METRICS, cached_trainer
+from cli_helpers import train_main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -169,17 +170,6 @@ def _cli(*args, timeout=600):
                           text=True, timeout=timeout, cwd=ROOT)
 
 
-def _train_main(*args):
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("train_cli", os.path.join(ROOT, "train.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    try:
-        return mod.main(list(args))
-    except SystemExit as e:  # argparse's own errors
-        return e.code
-
-
 @pytest.mark.parametrize("args,message", [
     (("--preset", "fastest"), "unknown preset 'fastest'"),
     (("--preset", "tiny", "--minibatch-size", "100"), "not divisible by minibatch_size 100"),
@@ -191,7 +181,7 @@ def _train_main(*args):
     (("--seeds", "0,0"), "seeds must be distinct"),
 ])
 def test_cli_bad_flags_are_clear_errors(capsys, args, message):
-    assert _train_main(*args) == 2
+    assert train_main(*args) == 2
     assert message in capsys.readouterr().err
 
 
