@@ -98,16 +98,22 @@ def _save(fig, path: Path, title: str) -> Path:
     return path
 
 
-def fig3_reward(res: Results, path: Path) -> Path:
-    """Mean cumulative reward per episode ± SD across learners, over training."""
+def _one_metric_over_training(res: Results, path: Path, metric: str, title: str, log: bool = False) -> Path:
+    """One panel per β: `metric`'s mean ± SD across learners over training, one line per condition."""
     palette = _Palette(res)
     fig, axes, betas = _grid(res, 1)
     for ax, beta in zip(axes[0], betas):
-        _over_training(res, ax, "return", beta, palette)
+        _over_training(res, ax, metric, beta, palette, log=log)
         ax.set_xlabel("learner steps")
-    axes[0, 0].set_ylabel(METRIC_LABELS["return"])
+    axes[0, 0].set_ylabel(METRIC_LABELS[metric])
     palette.finish(fig, axes)
-    return _save(fig, path, "Fig. 3: cumulative reward (mean ± SD across learners; grey: late window)")
+    return _save(fig, path, title)
+
+
+def fig3_reward(res: Results, path: Path) -> Path:
+    """Mean cumulative reward per episode ± SD across learners, over training."""
+    return _one_metric_over_training(
+        res, path, "return", "Fig. 3: cumulative reward (mean ± SD across learners; grey: late window)")
 
 
 def fig4_reward_vs_movement(res: Results, path: Path) -> Path:
@@ -131,14 +137,8 @@ def fig4_reward_vs_movement(res: Results, path: Path) -> Path:
 
 
 def fig5_response_time(res: Results, path: Path) -> Path:
-    palette = _Palette(res)
-    fig, axes, betas = _grid(res, 1)
-    for ax, beta in zip(axes[0], betas):
-        _over_training(res, ax, "response_time", beta, palette, log=True)
-        ax.set_xlabel("learner steps")
-    axes[0, 0].set_ylabel(METRIC_LABELS["response_time"])
-    palette.finish(fig, axes)
-    return _save(fig, path, "Fig. 5: response time (mean ± SD across learners, log scale)")
+    return _one_metric_over_training(
+        res, path, "response_time", "Fig. 5: response time (mean ± SD across learners, log scale)", log=True)
 
 
 def fig6_movement(res: Results, path: Path) -> Path:
