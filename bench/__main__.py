@@ -1,8 +1,10 @@
 """`python -m bench [--quick] [--only NAME,...] [--out DIR]`: run the benchmarks, write DIR/results.json and
 DIR/results.md (Markdown tables for BENCHMARKS.md; every row names its device).
 
-Benchmarks: env (env_throughput), train (train_throughput), scaling (+ scaling.png), brax (brax_baseline),
-parity (brax_baseline.parity; long, so only when named). On GPU set XLA_PYTHON_CLIENT_PREALLOCATE=false
+Benchmarks: env (env_throughput), train (train_throughput), fixes (train_throughput.run_fixes: the
+profiled fixes' before/after), scaling (+ scaling.png), brax (brax_baseline),
+goals (goal_sampler: SAGG-RIAC's share of an iteration) and
+parity (brax_baseline.parity; long) only when named. On GPU set XLA_PYTHON_CLIENT_PREALLOCATE=false
 before python starts, or the peak-memory columns mean nothing.
 
 Rows of benchmarks not rerun (or measured on another device) are kept from an existing results.json, so
@@ -21,10 +23,10 @@ from typing import Dict, List
 
 import jax
 
-from bench import brax_baseline, common, env_throughput, scaling, train_throughput
+from bench import brax_baseline, common, env_throughput, goal_sampler, scaling, train_throughput
 
-DEFAULT = ("env", "train", "scaling", "brax")
-ALL = DEFAULT + ("parity",)
+DEFAULT = ("train", "fixes", "scaling", "brax", "env")
+ALL = DEFAULT + ("goals", "parity")
 DEVICE_KEYS = ("device", "platform", "num_devices", "jax")
 
 
@@ -33,6 +35,10 @@ def run_bench(name: str, quick: bool, out: str, names, args) -> List[Dict]:
         return env_throughput.run(quick)
     if name == "train":
         return train_throughput.run(quick)
+    if name == "goals":
+        return goal_sampler.run(quick)
+    if name == "fixes":
+        return train_throughput.run_fixes(quick)
     if name == "scaling":
         return scaling.run(quick, with_brax="brax" in names or not quick, out_dir=out)
     if name == "brax":

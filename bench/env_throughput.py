@@ -30,6 +30,7 @@ from sra.envs.wrappers import wrap_for_training
 BATCHES = (1024, 4096, 16384, 65536)
 QUICK_BATCHES = (20, 40)  # = the quick train bench's N x 20 envs, so its env-only column reuses these programs
 ENVS_PER_LEARNER = 20
+VARIANTS_AT = 16384  # full runs: the learners and reset-every-step programs at the target's batch only
 
 
 def _actions(key, shape):
@@ -128,8 +129,8 @@ def sizes(quick: bool):
 
 def run(quick: bool = False, batches: Optional[Sequence[int]] = None, variants: Optional[bool] = None,
         decisions: Optional[int] = None, repeats: Optional[int] = None) -> List[Dict]:
-    """One row per batch. `variants` (the learners and reset-every-step programs): every batch by default,
-    the first batch only when quick (each program is a CPU compile of ~20 s)."""
+    """One row per batch. `variants` (the learners and reset-every-step programs): at VARIANTS_AT by default,
+    the first batch when quick (each program is one more compile)."""
     batches = batches or (QUICK_BATCHES if quick else BATCHES)
     decisions = decisions or sizes(quick)[0]
     repeats = repeats or sizes(quick)[1]
@@ -147,7 +148,7 @@ def run(quick: bool = False, batches: Optional[Sequence[int]] = None, variants: 
             reset_every_step_decisions_per_s=None, ratio_reset_every_step_env=None,
             env_compile_s=e["compile_s"], bare_compile_s=bare["compile_s"],
             env_program_mib=e["program_mib"], peak_mib=None)
-        if variants if variants is not None else (not quick or i == 0):
+        if variants if variants is not None else (i == 0 if quick else b == VARIANTS_AT):
             vm = measure(learners_program, env, b, decisions, repeats)["decisions_per_s"]
             forced = measure(env_program, always_reset, b, decisions, repeats)["decisions_per_s"]
             r.update(learners_x20_decisions_per_s=vm, ratio_learners_env=vm / e["decisions_per_s"],

@@ -8,6 +8,7 @@ N x buffer x UPDATES / median chunk seconds. Compile is timed ahead of time (low
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from typing import Dict, List, Optional, Sequence
 
@@ -43,11 +44,13 @@ def measure(config: sra_config.Config, num_learners: int, updates: int = UPDATES
     hyper = jax.device_put(learners.hyper, programs.sharding)
     keys = jax.device_put(learners.keys(), programs.sharding)
     state = programs.init(hyper, keys)
-    chunk, compile_s = common.compile_aot(programs.chunk, state, hyper, updates)
-    carry = {"state": state}
+    update0 = jax.numpy.int32(0)
+    chunk, compile_s = common.compile_aot(programs.chunk, state, hyper, updates, update0)
+    carry = {"state": state, "update": 0}
 
-    def call():  # the chunk donates its state: chain it
-        carry["state"], metrics = chunk(carry["state"], hyper)
+    def call():  # the chunk donates its state: chain it, and the update counter with it
+        carry["state"], metrics = chunk(carry["state"], hyper, jax.numpy.int32(carry["update"]))
+        carry["update"] += updates
         return metrics
 
     sec, _ = common.time_repeats(call, repeats)
@@ -64,10 +67,12 @@ def measure_unvmapped(config: sra_config.Config, updates: int = UPDATES, repeats
     hyper = sra_config.Hyper.create()
     carry = {"state": jax.jit(trainer.init)(hyper, jax.random.PRNGKey(0))}
     chunk, _ = common.compile_aot(jax.jit(trainer.run_chunk, static_argnums=2, donate_argnums=0),
-                                  carry["state"], hyper, updates)
+                                  carry["state"], hyper, updates, jax.numpy.int32(0))
+    carry["update"] = 0
 
     def call():
-        carry["state"], metrics = chunk(carry["state"], hyper)
+        carry["state"], metrics = chunk(carry["state"], hyper, jax.numpy.int32(carry["update"]))
+        carry["update"] += updates
         return metrics
 
     sec, _ = common.time_repeats(call, repeats)
@@ -97,4 +102,39 @@ def run(quick: bool = False, learners: Optional[Sequence[int]] = None) -> List[D
               f"{r['env_only_decisions_per_s']:.3g}/s (ratio {r['ratio_train_env']:.2f}), "
               f"compile {r['compile_s']:.1f}s", flush=True)
         rows.append(r)
+    return rows
+
+
+FIX_LEARNERS = (1, 512)
+QUICK_FIX_LEARNERS = (2,)
+FIXES = (  # (variant, Config fields): each row adds one change to the one above
+    ("plain", {"scheduled_resets": False, "values_after_rollout": False}),
+    ("+ scheduled resets", {"scheduled_resets": True, "values_after_rollout": False}),
+    ("+ values after rollout", {"scheduled_resets": True, "values_after_rollout": True}),
+)
+
+
+def run_fixes(quick: bool = False, learners: Optional[Sequence[int]] = None) -> List[Dict]:
+    """Before/after of the profiled fixes (sra.loop), one change at a time, in one process:
+    `scheduled_resets` (AutoReset's cond on an unbatched schedule instead of the batched `done`, which under the
+    learner vmap is a select that runs the reset and a select over the physics state at every step) and
+    `values_after_rollout` (the critic's two passes per step moved out of the sequential rollout into one
+    batched pass). The quick config's 32-decision rollouts get 32-decision episodes so that resets happen."""
+    config = bench_config(quick)
+    if quick:
+        config = dataclasses.replace(config, env_overrides=(("episode_length", 32),))
+    rows = []
+    for n in learners or (QUICK_FIX_LEARNERS if quick else FIX_LEARNERS):
+        base = None
+        for variant, fields in FIXES:
+            t = measure(dataclasses.replace(config, **fields), n)
+            base = base or t["decisions_per_s"]
+            r = common.row("fixes", learners=t["learners"], variant=variant, envs_per_learner=config.num_envs,
+                           rollout_length=config.rollout_length,
+                           episode_length=dict(config.env_overrides).get("episode_length", 1000),
+                           decisions_per_s=t["decisions_per_s"], vs_plain=t["decisions_per_s"] / base,
+                           seconds_per_update=t["seconds"] / UPDATES, compile_s=t["compile_s"])
+            print(f"fixes N={n} {variant}: {r['decisions_per_s']:.3g} decisions/s (x{r['vs_plain']:.2f})",
+                  flush=True)
+            rows.append(r)
     return rows

@@ -67,6 +67,16 @@ class Config:
     joint's command range (shoulder opens before elbow). Needs a goal sampler."""
     maturation_window: int = 100
     """Competences over which the clock measures competence progress (even)."""
+    scheduled_resets: bool = True
+    """Envs whose episodes all last `fixed_episode_length` decisions (the reacher, the goal reacher) reset on a
+    schedule computed from the (unbatched) update and step counters, so the auto-reset stays a real `lax.cond`
+    under the learner vmap instead of a select that runs the reset at every step. False: reset when any env is
+    done (the only way for envs of varying episode length). A reset the schedule missed is counted in the
+    `reset_misses` metric and stops the run."""
+    values_after_rollout: bool = True
+    """Compute the critic's values of the rollout's observations (and of the pre-reset next observations that
+    bootstrap truncations) in one batched call after the rollout instead of twice per step inside it: the
+    same numbers, two fewer critic passes in the sequential loop (the rollout stores the next observations)."""
 
     @property
     def buffer_size(self) -> int:

@@ -3,7 +3,7 @@
 `make_train(config)` returns a `Trainer` of pure functions:
 
     init(hyper, key) -> TrainState
-    run_chunk(state, hyper, num_updates) -> (state, metrics)   # metrics: {name: [num_updates]}
+    run_chunk(state, hyper, num_updates, update0) -> (state, metrics)   # metrics: {name: [num_updates]}
     train(hyper, key) -> (state, metrics)                      # the whole budget in one call
 
 `jax.vmap` any of them over a leading axis of (hyper, key) to run many learners as one program; a single
@@ -31,6 +31,14 @@ rollout writes the joint ranges r_i(ψ) (`sra.goals.joint_ranges`, shoulder rate
 `info["joint_range"]`, which the `ActionRange` wrapper applies to the actions; after the rollout ψ grows with
 the finished attempts' competence progress (`sra.goals.maturation_update`). `hyper.maturation` = 0 keeps the
 ranges full while the clock still runs.
+
+Scheduled resets (`config.scheduled_resets`, envs with a `fixed_episode_length` L): all of a learner's envs
+start together and every episode lasts L decisions, so env steps g = u·T + i (update u, rollout step i) with
+(g + 1) mod L = 0 are the only ones that end episodes. `run_chunk` takes the chunk's first update `update0`
+as an unbatched argument (every learner of a program is at the same update), so the predicate is unbatched
+and `AutoReset`'s `lax.cond` stays a cond under the learner vmap; without it the cond becomes a select that
+runs the reset (and a select over the whole physics state) at every step. `reset_misses` counts envs done
+off the schedule (only a NaN can do that; the host loop stops the run).
 
 `goals='none'` runs exactly the program it ran before goals existed (the same keys, ops and results).
 """
@@ -63,7 +71,7 @@ EPISODE_METRICS = {  # name -> the EpisodeStats metric averaged over episodes fi
 }
 METRICS = tuple(EPISODE_METRICS) + (
     "response_time",  # mean decisions from onset to touch, pooled over the touches of finished episodes
-    "episodes", "reward_per_step", "penalty_coef", "lesson", "learner_steps", "nonfinite_env",
+    "episodes", "reward_per_step", "penalty_coef", "lesson", "learner_steps", "nonfinite_env", "reset_misses",
     "policy_loss", "value_loss", "policy_entropy", "approx_kl", "clip_fraction",
     "learning_rate", "clip_eps", "entropy_coef", "nonfinite_loss",
 )
@@ -153,6 +161,7 @@ def make_train(config: Config) -> Trainer:
     nets = ppo.make_networks(config, env.action_size)
     obs_size = env.observation_size
     num_envs, horizon = config.num_envs, config.rollout_length
+    episode_length = getattr(env, "fixed_episode_length", None) if config.scheduled_resets else None
     if goal_mode:
         samplers = _make_samplers(config, env)
         goal_dim = env.goal_dim
@@ -196,7 +205,8 @@ def make_train(config: Config) -> Trainer:
         # types of a fresh state and reuses the compiled program.
         return jax.tree.map(lambda x: jnp.asarray(x).astype(jnp.asarray(x).dtype), state)
 
-    def rollout(learner: ppo.Learner, env_state: State, key, steps, hyper: Hyper, goal_state=None, mat=None):
+    def rollout(learner: ppo.Learner, env_state: State, key, steps, hyper: Hyper, update, goal_state=None,
+                mat=None):
         pending = ranges = None
         if goal_mode:
             key, k_goal = jax.random.split(key)
@@ -204,8 +214,9 @@ def make_train(config: Config) -> Trainer:
         if maturation:
             ranges = jnp.broadcast_to(joint_range(mat, hyper), (num_envs, 2))
 
-        def step(carry, pending_t):
+        def step(carry, xs):
             env_state, key, steps = carry
+            i, pending_t = xs
             key, k_act = jax.random.split(key)
             coef = jnp.where(steps >= hyper.onset, hyper.penalty, 0.0)
             written = {"penalty_coef": jnp.full((num_envs,), coef, jnp.float32)}
@@ -216,20 +227,32 @@ def make_train(config: Config) -> Trainer:
             env_state = env_state.replace(info=dict(env_state.info, **written))
             norm_obs = ppo.normalize(nets, learner, env_state.obs)
             raw, action, log_prob = ppo.sample_action(nets, learner.params, norm_obs, k_act)
-            v = ppo.value(nets, learner.params, norm_obs)
-            nxt = batched.step(env_state, action)
-            # Value of the observation the action led to, before any auto-reset: bootstraps truncations.
-            v_next = ppo.value(nets, learner.params, ppo.normalize(nets, learner, nxt.info["final_obs"]))
+            scheduled = None
+            if episode_length is not None:  # unbatched: from the update and step counters alone
+                scheduled = (update * horizon + i + 1) % episode_length == 0
+            nxt = batched.step(env_state, action, scheduled)
             truncation = nxt.info["truncation"]
             termination = nxt.done * (1.0 - truncation)
-            out = dict(obs=env_state.obs, raw=raw, log_prob=log_prob, value=v, next_value=v_next,
+            out = dict(obs=env_state.obs, raw=raw, log_prob=log_prob,
                        reward=nxt.reward, done=nxt.done, termination=termination,
-                       metrics={k: nxt.metrics.get(k, jnp.zeros_like(nxt.reward)) for k in _NEEDED_ENV_METRICS})
+                       metrics={k: nxt.metrics.get(k, jnp.zeros_like(nxt.reward)) for k in _NEEDED_ENV_METRICS},
+                       missed=jnp.zeros_like(nxt.done) if scheduled is None else nxt.done * (1.0 - scheduled))
+            # The value of the observation the action led to, before any auto-reset, bootstraps truncations.
+            if config.values_after_rollout:
+                out["final_obs"] = nxt.info["final_obs"]
+            else:
+                out["value"] = ppo.value(nets, learner.params, norm_obs)
+                out["next_value"] = ppo.value(nets, learner.params,
+                                              ppo.normalize(nets, learner, nxt.info["final_obs"]))
             if goal_mode:
                 out["attempt"] = {k: nxt.metrics[k] for k in ("goal", "competence", "attempt_done", "reachable")}
             return (nxt, key, steps + num_envs), out
 
-        (env_state, key, steps), traj = jax.lax.scan(step, (env_state, key, steps), pending, length=horizon)
+        xs = (jnp.arange(horizon, dtype=jnp.int32), pending)
+        (env_state, key, steps), traj = jax.lax.scan(step, (env_state, key, steps), xs, length=horizon)
+        if config.values_after_rollout:  # [T, B] each, one batched pass per critic input
+            traj["value"] = ppo.value(nets, learner.params, ppo.normalize(nets, learner, traj["obs"]))
+            traj["next_value"] = ppo.value(nets, learner.params, ppo.normalize(nets, learner, traj.pop("final_obs")))
         if goal_mode:
             traj["pending"] = pending
         if maturation:
@@ -267,10 +290,10 @@ def make_train(config: Config) -> Trainer:
                            range_elbow=traj["ranges"][1])
         return goal_state, mat, {k: jnp.asarray(v, jnp.float32) for k, v in metrics.items()}
 
-    def one_update(state: TrainState, hyper: Hyper):
+    def one_update(state: TrainState, hyper: Hyper, update):
         learner = state.learner
         key, k_roll, k_upd = jax.random.split(state.key, 3)
-        env_state, _, steps, traj = rollout(learner, state.env_state, k_roll, state.learner_steps, hyper,
+        env_state, _, steps, traj = rollout(learner, state.env_state, k_roll, state.learner_steps, hyper, update,
                                             state.goals, state.maturation)
         if config.normalize_observations:
             learner = learner.replace(normalizer=running_statistics.update(
@@ -288,11 +311,14 @@ def make_train(config: Config) -> Trainer:
         metrics.update(goal_metrics)
         return TrainState(learner, env_state, key, steps, state.update + 1, goal_state, mat), metrics
 
-    def run_chunk(state: TrainState, hyper: Hyper, num_updates: int):
-        return jax.lax.scan(lambda s, _: one_update(s, hyper), state, None, length=num_updates)
+    def run_chunk(state: TrainState, hyper: Hyper, num_updates: int, update0):
+        """`num_updates` (static) updates from update `update0`: an int32 scalar equal to `state.update`, passed
+        unbatched (`in_axes=None` under the learner vmap) so the reset schedule stays a real branch."""
+        updates = jnp.asarray(update0, jnp.int32) + jnp.arange(num_updates, dtype=jnp.int32)
+        return jax.lax.scan(lambda s, u: one_update(s, hyper, u), state, updates)
 
     def train(hyper: Hyper, key: jax.Array):
-        return run_chunk(init(hyper, key), hyper, config.num_updates)
+        return run_chunk(init(hyper, key), hyper, config.num_updates, 0)
 
     def evaluate(state: TrainState, hyper: Hyper, goals: jax.Array) -> Dict[str, jax.Array]:
         n = goals.shape[0]
@@ -347,6 +373,7 @@ def _summarize(traj, stats, steps, hyper: Hyper) -> Dict[str, jax.Array]:
         lesson=lesson + 1.0,
         learner_steps=steps.astype(jnp.float32),
         nonfinite_env=m["nonfinite"].sum(),
+        reset_misses=traj["missed"].sum(),
         nonfinite_loss=(~loss_ok).astype(jnp.float32),
         **stats,
     )

@@ -187,7 +187,8 @@ def _programs(config: Config, padded: int, sharded: bool) -> Programs:
     if not sharded:
         sharding = NamedSharding(Mesh(np.asarray(jax.devices()[:1]), ("learners",)), PartitionSpec("learners"))
     init = jax.jit(jax.vmap(trainer.init), out_shardings=sharding)
-    chunk = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, 0, None)), static_argnums=2,
+    # update0 (the chunk's first update, the same for every learner) stays unbatched: see sra.loop.
+    chunk = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, 0, None, None)), static_argnums=2,
                     out_shardings=sharding, donate_argnums=0)
     evaluate = None if trainer.evaluate is None else jax.jit(jax.vmap(trainer.evaluate, in_axes=(0, 0, None)))
     return Programs(init, chunk, sharding, padded, evaluate)
@@ -269,7 +270,7 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
             # Chunks start at multiples of updates_per_chunk, so a resumed run replays the same schedule.
             n = min(chunk_n - done % chunk_n, total - done)
             tc = time.time()
-            state, metrics = programs.chunk(state, hyper, n)
+            state, metrics = programs.chunk(state, hyper, n, jnp.int32(done))
             metrics = {k: np.asarray(v)[: learners.size] for k, v in jax.device_get(metrics).items()}
             if compile_s == 0.0:
                 compile_s = time.time() - tc
@@ -314,12 +315,16 @@ def _progress_summary(means: Dict[str, float]) -> str:
 
 
 def _check_finite(metrics: Dict[str, np.ndarray], learners: Learners, done: int) -> None:
-    for key, what in (("nonfinite_loss", "the PPO loss"), ("nonfinite_env", "the physics")):
+    checks = (("nonfinite_loss", "NaN/inf in the PPO loss", "Lower the learning rate or check the env config."),
+              ("nonfinite_env", "NaN/inf in the physics", "Lower the learning rate or check the env config."),
+              ("reset_misses", "an episode end off the fixed-length reset schedule",
+               "Set Config.scheduled_resets=False for envs whose episodes vary in length."))
+    for key, what, advice in checks:
         bad = np.argwhere(metrics[key] > 0)
         if bad.size:
             i, j = bad[0]
             cond = learners.conditions[int(learners.condition[i])]["name"]
             raise TrainingError(
-                f"NaN/inf in {what} of learner {int(i)} (condition '{cond}', seed {int(learners.seed[i])}) "
+                f"{what} of learner {int(i)} (condition '{cond}', seed {int(learners.seed[i])}) "
                 f"at update {done + int(j) + 1}; stopped before checkpointing it, so the last checkpoint "
-                "is intact. Lower the learning rate or check the env config.")
+                f"is intact. {advice}")

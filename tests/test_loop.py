@@ -1,5 +1,6 @@
 """The training loop, sweeps, checkpoints and the CLI."""
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -123,6 +124,46 @@ def test_resume_equals_uninterrupted(tmp_path, tiny):
     np.testing.assert_array_equal(full.metrics["policy_loss"], resumed.metrics["policy_loss"])
     rows = open(tmp_path / "cut" / "progress.csv").read().strip().splitlines()
     assert len(rows) == 1 + cfg.num_updates  # header + one row per update, no duplicates after resume
+
+
+@pytest.fixture(scope="module")
+def short_episodes(tiny):
+    """Episodes of 20 decisions in rollouts of 32: resets fall at a different step of every update."""
+    cfg, h = tiny
+    cfg = dataclasses.replace(cfg, env_overrides=(("episode_length", 20),), total_steps=6 * cfg.buffer_size)
+    return cfg, sweep.grid(h, seeds=[0, 1])
+
+
+def test_fast_paths_equal_the_plain_program(tmp_path, short_episodes):
+    """Scheduled resets and values after the rollout (the defaults) == resets on done and values in the loop."""
+    cfg, learners = short_episodes
+    sched = _run(cfg, learners, tmp_path / "sched")
+    on_done = _run(dataclasses.replace(cfg, scheduled_resets=False, values_after_rollout=False), learners)
+    assert cfg.num_updates == 6 and cfg.updates_per_chunk == 2  # three chunks: update0 = 0, 2, 4
+    # 6 x 32 decisions per env = 9 whole episodes of 20 per env, 4 envs.
+    assert sched.metrics["episodes"].sum(axis=1).tolist() == [36, 36]
+    np.testing.assert_array_equal(sched.metrics["episodes"], on_done.metrics["episodes"])
+    assert not sched.metrics["reset_misses"].any()
+    # Equal up to float reassociation (batched vs per-step critic matmuls).
+    for a, b in zip(jax.tree.leaves(sched.state.learner.params), jax.tree.leaves(on_done.state.learner.params)):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-4)
+    for k in ("return", "value_loss", "policy_loss"):
+        np.testing.assert_allclose(sched.metrics[k], on_done.metrics[k], rtol=1e-3, atol=1e-5)
+    # Resumed mid-run, the schedule continues from the checkpoint's update.
+    _run(cfg, learners, tmp_path / "cut", stop_after_updates=2, checkpoint_every=cfg.buffer_size)
+    resumed = _run(cfg, learners, tmp_path / "cut", resume=True)
+    np.testing.assert_array_equal(resumed.metrics["return"], sched.metrics["return"])
+
+
+def test_reset_schedule_out_of_phase_is_caught(short_episodes):
+    cfg, learners = short_episodes
+    programs = sweep.compile_programs(cfg, learners.size)
+    state = programs.init(learners.hyper, learners.keys())
+    _, metrics = programs.chunk(state, learners.hyper, 2, jnp.int32(1))  # the state is at update 0
+    misses = np.asarray(metrics["reset_misses"])
+    assert misses.sum() > 0
+    with pytest.raises(sweep.TrainingError, match="off the fixed-length reset schedule.*scheduled_resets=False"):
+        sweep._check_finite({k: np.asarray(v) for k, v in metrics.items()}, learners, 0)
 
 
 def test_corrupt_checkpoint_is_a_clear_error_and_files_survive(tmp_path, tiny):

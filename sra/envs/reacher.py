@@ -237,6 +237,12 @@ class SequentialReacher(Env):
         """Seconds per decision."""
         return self.config.dt * self.config.substeps
 
+    @property
+    def fixed_episode_length(self) -> int:
+        """Every episode ends by truncation after exactly this many decisions (or at a NaN, which stops
+        training): the training loop may reset on that schedule (`Config.scheduled_resets`)."""
+        return self.config.episode_length
+
     def reset(self, rng: jax.Array) -> State:
         rng, key = jax.random.split(rng)
         active, nxt, pos = self._first_targets(key)

@@ -12,7 +12,7 @@ Stack for training: `AutoReset(Batched(EpisodeStats(env)))` — see `wrap_for_tr
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Optional, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -107,9 +107,10 @@ class AutoReset(Wrapper):
     goal; the maturational clock's `joint_range`.
     `info["final_obs"]` is the observation the step produced before any reset, so a learner can bootstrap
     the value of a truncated episode from its real last state.
-    When no env of the batch is done, a `lax.cond` skips the reset entirely (under an outer vmap over
-    learners the cond becomes a select, which stays cheap because the env's reset is a constant physics
-    state plus a few random draws).
+    When no env of the batch is done, a `lax.cond` skips the reset entirely. Under an outer vmap over
+    learners a predicate computed from the (batched) `done` turns that cond into a select, which runs the
+    reset and a select over the whole physics state at every step; `step(..., scheduled=pred)` with an
+    unbatched predicate (the training loop's schedule for envs of fixed episode length) keeps it a cond.
     """
 
     def __init__(self, env: Env, keep: Sequence[str] = KEEP):
@@ -128,7 +129,10 @@ class AutoReset(Wrapper):
         state = self.env.reset(rng)
         return state.replace(info=dict(state.info, final_obs=state.obs))
 
-    def step(self, state: State, action: jax.Array) -> State:
+    def step(self, state: State, action: jax.Array, scheduled: Optional[jax.Array] = None) -> State:
+        """scheduled: None = reset when any env is done; else a bool scalar saying that envs may be done at
+        this step (only done envs are reset, and only when it is True: a done env outside the schedule is not
+        reset, so the caller must check that `done` implies `scheduled`)."""
         state = self.env.step(state, action)
         state = state.replace(info=dict(state.info, final_obs=state.obs))
 
@@ -149,7 +153,8 @@ class AutoReset(Wrapper):
                 obs=pick(fresh.obs, state.obs),
                 info=jax.tree.map(pick, fresh_info, state.info))
 
-        return jax.lax.cond(jnp.any(state.done > 0), reset_done, lambda s: s, state)
+        pred = jnp.any(state.done > 0) if scheduled is None else scheduled
+        return jax.lax.cond(pred, reset_done, lambda s: s, state)
 
 
 def wrap_for_training(env: Env, num_envs: int, action_ranges: bool = False) -> Env:
