@@ -31,16 +31,17 @@ DEVICE_KEYS = ("device", "platform", "num_devices", "jax")
 
 
 def run_bench(name: str, quick: bool, out: str, names, args) -> List[Dict]:
+    n = args.learners
     if name == "env":
         return env_throughput.run(quick)
     if name == "train":
-        return train_throughput.run(quick)
+        return train_throughput.run(quick, n)
     if name == "goals":
-        return goal_sampler.run(quick)
+        return goal_sampler.run(quick, n)
     if name == "fixes":
-        return train_throughput.run_fixes(quick)
+        return train_throughput.run_fixes(quick, n)
     if name == "scaling":
-        return scaling.run(quick, with_brax="brax" in names or not quick, out_dir=out)
+        return scaling.run(quick, n, with_brax="brax" in names or not quick, out_dir=out)
     if name == "brax":
         return brax_baseline.run(quick)
     if name == "parity":
@@ -113,6 +114,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=os.path.dirname(os.path.abspath(__file__)), help="output folder")
     p.add_argument("--parity-steps", type=int, default=None,
                    help=f"parity: learner steps per run (default {brax_baseline.PARITY_STEPS:,})")
+    p.add_argument("--learners", type=lambda v: tuple(int(x) for x in v.split(",")), default=None,
+                   help="train/fixes/scaling/goals: comma list of learner counts instead of each one's default")
     p.add_argument("--seeds", type=int, default=None, help="parity: seeds per trainer (default 5; quick 2)")
     args = p.parse_args(argv)
     names = [n.strip() for n in args.only.split(",") if n.strip()]

@@ -17,5 +17,5 @@ step() {  # step CAP ARGS...: run python -m bench ARGS with timeout min(CAP, tim
   timeout $cap python -m bench --out $OUT/bench "$@" 2>&1 | grep -v -e "Failed to import warp" -e "Failed to import mujoco_warp" | tee -a $OUT/bench/log.txt
 }
 step ${CAP_A:-330} --only ${ONLY_A:-train,fixes,scaling}
-step ${CAP_B:-600} --only ${ONLY_B:-goals,brax,env}
+[ -n "${ONLY_B-goals,brax,env}" ] && step ${CAP_B:-600} --only ${ONLY_B-goals,brax,env}
 echo "== done at +$(( $(date +%s) - T0 ))s" | tee -a $OUT/bench/log.txt
