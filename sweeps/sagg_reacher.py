@@ -324,8 +324,18 @@ def render_report(spec, metrics, snaps, names, groups, lower, upper, reach, figu
         psi = metrics["psi"][groups["McSAGG"]][:, -1]
         lines.append(f"- McSAGG's ψ at the end: {np.nanmean(psi):.3f} ± {np.nanstd(psi):.3f} (from "
                      f"{np.nanmean(metrics['psi'][groups['McSAGG']][:, 0]):.3f}).")
-    lines += ["", "Short CPU runs are smoke tests of the pipeline, not evidence either way: the claims need the full "
-              "budget and seeds.", "", "## Figures", ""]
+    if "eval_error" in metrics:  # how far reaching got at all: the first and the last evaluation, all learners
+        ev = metrics["eval_error"]
+        first = np.nanmean([r[np.isfinite(r)][0] for r in ev if np.isfinite(r).any()])
+        last = np.nanmean([r[np.isfinite(r)][-1] for r in ev if np.isfinite(r).any()])
+        lines.append(f"- Held-out reaching error, all learners: first evaluation {first:.2f}, last {last:.2f} "
+                     "(the held-out goals are within reach; an arm that learnt to reach free goals drives this "
+                     "towards the touch radius).")
+    seeds = min(int(m.sum()) for m in groups.values())
+    if seeds < 10 or int(spec["steps"]) < 2_000_000:
+        lines += ["", f"With {seeds} seed(s) per condition and {int(spec['steps']):,} steps this is a smoke test of "
+                  "the pipeline, not evidence either way: the claims need the full budget and seeds."]
+    lines += ["", "## Figures", ""]
     lines += [f"![{f}]({f})" for f in figures]
     return "\n".join(lines) + "\n"
 
