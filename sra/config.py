@@ -73,10 +73,12 @@ class Config:
     under the learner vmap instead of a select that runs the reset at every step. False: reset when any env is
     done (the only way for envs of varying episode length). A reset the schedule missed is counted in the
     `reset_misses` metric and stops the run."""
-    values_after_rollout: bool = True
+    values_after_rollout: bool = False
     """Compute the critic's values of the rollout's observations (and of the pre-reset next observations that
     bootstrap truncations) in one batched call after the rollout instead of twice per step inside it: the
-    same numbers, two fewer critic passes in the sequential loop (the rollout stores the next observations)."""
+    same numbers, two fewer critic passes in the sequential loop (the rollout stores the next observations).
+    Off by default: measured 0.92x on an H200 at 512 learners (the batched pass moves [T, B, 128] activations
+    through memory) and no gain on CPU (BENCHMARKS.md, "fixes")."""
 
     @property
     def buffer_size(self) -> int:

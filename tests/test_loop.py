@@ -135,9 +135,10 @@ def short_episodes(tiny):
 
 
 def test_fast_paths_equal_the_plain_program(tmp_path, short_episodes):
-    """Scheduled resets and values after the rollout (the defaults) == resets on done and values in the loop."""
+    """Scheduled resets and values after the rollout == resets on done and values in the loop."""
     cfg, learners = short_episodes
-    sched = _run(cfg, learners, tmp_path / "sched")
+    assert cfg.scheduled_resets  # the default
+    sched = _run(dataclasses.replace(cfg, values_after_rollout=True), learners, tmp_path / "sched")
     on_done = _run(dataclasses.replace(cfg, scheduled_resets=False, values_after_rollout=False), learners)
     assert cfg.num_updates == 6 and cfg.updates_per_chunk == 2  # three chunks: update0 = 0, 2, 4
     # 6 x 32 decisions per env = 9 whole episodes of 20 per env, 4 envs.
@@ -150,14 +151,15 @@ def test_fast_paths_equal_the_plain_program(tmp_path, short_episodes):
     for k in ("return", "value_loss", "policy_loss"):
         np.testing.assert_allclose(sched.metrics[k], on_done.metrics[k], rtol=1e-3, atol=1e-5)
     # Resumed mid-run, the schedule continues from the checkpoint's update.
-    _run(cfg, learners, tmp_path / "cut", stop_after_updates=2, checkpoint_every=cfg.buffer_size)
-    resumed = _run(cfg, learners, tmp_path / "cut", resume=True)
+    fast = dataclasses.replace(cfg, values_after_rollout=True)
+    _run(fast, learners, tmp_path / "cut", stop_after_updates=2, checkpoint_every=cfg.buffer_size)
+    resumed = _run(fast, learners, tmp_path / "cut", resume=True)
     np.testing.assert_array_equal(resumed.metrics["return"], sched.metrics["return"])
 
 
 def test_reset_schedule_out_of_phase_is_caught(short_episodes):
     cfg, learners = short_episodes
-    programs = sweep.compile_programs(cfg, learners.size)
+    programs = sweep.compile_programs(dataclasses.replace(cfg, values_after_rollout=True), learners.size)  # cached
     state = programs.init(learners.hyper, learners.keys())
     _, metrics = programs.chunk(state, learners.hyper, 2, jnp.int32(1))  # the state is at update 0
     misses = np.asarray(metrics["reset_misses"])
