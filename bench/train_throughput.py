@@ -61,8 +61,8 @@ def measure(config: sra_config.Config, num_learners: int, updates: int = UPDATES
 
 
 def measure_unvmapped(config: sra_config.Config, updates: int = UPDATES, repeats: int = 3) -> Dict:
-    """One learner through jit(run_chunk), no learner vmap: AutoReset's lax.cond stays a cond (skipping the
-    reset while no env is done) instead of the select it becomes under vmap."""
+    """One learner through jit(run_chunk), no learner vmap: the cost of the learner vmap itself (with
+    `scheduled_resets` off, also of the reset select the vmap makes of AutoReset's cond)."""
     trainer = cached_trainer(config)
     hyper = sra_config.Hyper.create()
     carry = {"state": jax.jit(trainer.init)(hyper, jax.random.PRNGKey(0))}
@@ -81,7 +81,7 @@ def measure_unvmapped(config: sra_config.Config, updates: int = UPDATES, repeats
 
 def run(quick: bool = False, learners: Optional[Sequence[int]] = None) -> List[Dict]:
     """One row per N. Full runs add, at N = 1, the same learner without the learner vmap
-    (`unvmapped_decisions_per_s`): the cost of vmap turning AutoReset's cond into a select."""
+    (`unvmapped_decisions_per_s`): what the learner vmap costs a single run."""
     config = bench_config(quick)
     decisions, repeats = env_throughput.sizes(quick)
     rows = []

@@ -235,8 +235,9 @@ def make_train(config: Config) -> Trainer:
             termination = nxt.done * (1.0 - truncation)
             out = dict(obs=env_state.obs, raw=raw, log_prob=log_prob,
                        reward=nxt.reward, done=nxt.done, termination=termination,
-                       metrics={k: nxt.metrics.get(k, jnp.zeros_like(nxt.reward)) for k in _NEEDED_ENV_METRICS},
-                       missed=jnp.zeros_like(nxt.done) if scheduled is None else nxt.done * (1.0 - scheduled))
+                       metrics={k: nxt.metrics.get(k, jnp.zeros_like(nxt.reward)) for k in _NEEDED_ENV_METRICS})
+            if scheduled is not None:  # envs done off the schedule (AutoReset did not reset them)
+                out["missed"] = nxt.done * (1.0 - scheduled)
             # The value of the observation the action led to, before any auto-reset, bootstraps truncations.
             if config.values_after_rollout:
                 out["final_obs"] = nxt.info["final_obs"]
@@ -373,7 +374,7 @@ def _summarize(traj, stats, steps, hyper: Hyper) -> Dict[str, jax.Array]:
         lesson=lesson + 1.0,
         learner_steps=steps.astype(jnp.float32),
         nonfinite_env=m["nonfinite"].sum(),
-        reset_misses=traj["missed"].sum(),
+        reset_misses=traj["missed"].sum() if "missed" in traj else jnp.float32(0.0),
         nonfinite_loss=(~loss_ok).astype(jnp.float32),
         **stats,
     )
