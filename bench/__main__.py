@@ -45,7 +45,8 @@ def run_bench(name: str, quick: bool, out: str, names, args) -> List[Dict]:
     if name == "brax":
         return brax_baseline.run(quick)
     if name == "parity":
-        return brax_baseline.parity(quick, seeds=range(args.seeds or (2 if quick else 5)), steps=args.parity_steps)
+        return brax_baseline.parity(quick, seeds=range(args.seeds or (2 if quick else 5)), steps=args.parity_steps,
+                                    variants=args.parity_variants, with_brax=not args.parity_no_brax)
     raise ValueError(name)
 
 
@@ -64,10 +65,10 @@ def _fmt(v) -> str:
 def markdown(rows: List[Dict]) -> str:
     """One table per benchmark; the first column names the device."""
     out = []
-    for bench in dict.fromkeys(r["bench"] for r in rows):
-        group = [r for r in rows if r["bench"] == bench]
-        cols = [k for k in group[0] if k not in DEVICE_KEYS + ("bench",)]
-        out.append(f"### {bench}\n")
+    for bench, label in dict.fromkeys((r["bench"], r.get("label")) for r in rows):
+        group = [r for r in rows if r["bench"] == bench and r.get("label") == label]
+        cols = [k for k in group[0] if k not in DEVICE_KEYS + ("bench", "label")]
+        out.append(f"### {bench}" + (f" ({label})" if label else "") + "\n")
         out.append("| device | " + " | ".join(cols) + " |")
         out.append("|" + " --- |" * (len(cols) + 1))
         for r in group:
@@ -89,7 +90,7 @@ def write_results(rows: List[Dict], out: str, meta: Dict) -> int:
     """Writes out/results.json ({"meta", "rows"}) and out/results.md. Rows of an existing results.json
     from other benchmarks or devices are kept; returns how many."""
     path = os.path.join(out, "results.json")
-    ident = lambda r: (r["bench"],) + tuple(r.get(k) for k in DEVICE_KEYS)  # noqa: E731
+    ident = lambda r: (r["bench"], r.get("label")) + tuple(r.get(k) for k in DEVICE_KEYS)  # noqa: E731
     kept = []
     if os.path.exists(path):
         with open(path) as f:
@@ -114,14 +115,23 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=os.path.dirname(os.path.abspath(__file__)), help="output folder")
     p.add_argument("--parity-steps", type=int, default=None,
                    help=f"parity: learner steps per run (default {brax_baseline.PARITY_STEPS:,})")
+    p.add_argument("--parity-variants", type=lambda v: tuple(x.strip() for x in v.split(",") if x.strip()),
+                   default=("mlagents",), help="parity: comma list of sra variants, each a row, of "
+                   f"{','.join(brax_baseline.PARITY_VARIANTS)} (default mlagents)")
+    p.add_argument("--parity-no-brax", action="store_true", help="parity: sra's variants only (brax columns empty)")
     p.add_argument("--learners", type=lambda v: tuple(int(x) for x in v.split(",")), default=None,
                    help="train/fixes/scaling/goals: comma list of learner counts instead of each one's default")
+    p.add_argument("--label", default=None, help="a label for this run's rows (e.g. the XLA_FLAGS it ran "
+                   "under): labelled rows are kept beside unlabelled ones of the same benchmark and device")
     p.add_argument("--seeds", type=int, default=None, help="parity: seeds per trainer (default 5; quick 2)")
     args = p.parse_args(argv)
     names = [n.strip() for n in args.only.split(",") if n.strip()]
     unknown = sorted(set(names) - set(ALL))
     if unknown:
         p.error(f"unknown benchmark(s) {', '.join(unknown)}; valid: {', '.join(ALL)}")
+    bad = sorted(set(args.parity_variants) - set(brax_baseline.PARITY_VARIANTS))
+    if bad:
+        p.error(f"unknown parity variant(s) {', '.join(bad)}; valid: {', '.join(brax_baseline.PARITY_VARIANTS)}")
     os.makedirs(args.out, exist_ok=True)
     common.warn_about_environment()
     if args.quick and jax.devices()[0].platform == "cpu":
@@ -131,7 +141,11 @@ def main(argv=None) -> int:
     rows, t0 = [], time.perf_counter()
     for name in names:  # results are written after each benchmark, so a later failure keeps them
         t = time.perf_counter()
-        rows += run_bench(name, args.quick, args.out, names, args)
+        new = run_bench(name, args.quick, args.out, names, args)
+        if args.label:  # e.g. the same benchmark under other XLA flags: kept beside the plain rows
+            new = [{"bench": r["bench"], "label": args.label, **{k: v for k, v in r.items() if k != "bench"}}
+                   for r in new]
+        rows += new
         print(f"[{name}] done in {time.perf_counter() - t:.0f}s", flush=True)
         kept = write_results(rows, args.out, {"argv": sys.argv[1:], "quick": args.quick,
                                               "seconds": time.perf_counter() - t0})

@@ -196,47 +196,77 @@ def parity_config(quick: bool) -> sra_config.Config:
     return config
 
 
+PARITY_VARIANTS = {  # name -> Config fields on top of parity_config (the ML-Agents learner)
+    "mlagents": {},
+    "brax": sra_config.PRESETS["brax"][0],  # brax PPO's loss conventions, all four
+    "tanh": {"action_transform": "tanh"},
+    "entropy-sum": {"entropy_reduce": "sum"},
+    "minibatch-adv": {"advantage_norm": "minibatch"},
+    "constant": {"schedule": "constant"},
+}
+
+
 def parity(quick: bool = False, seeds: Sequence[int] = range(5), steps: Optional[int] = None,
-           num_evals: int = 10) -> List[Dict]:
-    """Final mean episode return +- SD over seeds, both trainers, same env and learner-step budget.
+           num_evals: int = 10, variants: Sequence[str] = ("mlagents",), with_brax: bool = True) -> List[Dict]:
+    """Final mean episode return +- SD over seeds, both trainers, same env and learner-step budget; one row
+    per sra variant (PARITY_VARIANTS: which of brax's conventions sra's PPO takes), brax run once.
 
     sra: `sweep.run` of grid(hyper, seeds) (all seeds in one program); a learner's final return is the mean
-    of metrics['return'] (training episodes, stochastic policy) over its last 10% of updates.
+    of metrics['return'] (training episodes, stochastic policy) over its last 10% of updates
+    (`sra_return_*`), and over the episodes of its last update alone (`sra_last_*`, the nearer match to
+    brax's end-of-training eval).
     brax: one run per seed; its final return is eval/episode_reward of the last eval (num_eval_envs=128
-    fresh episodes of the final policy, stochastic as in training).
+    fresh episodes of the final policy, stochastic as in training). with_brax=False leaves its columns
+    empty (for ablations of sra alone against an earlier brax row).
     """
-    config = parity_config(quick)
+    unknown = sorted(set(variants) - set(PARITY_VARIANTS))
+    if unknown:
+        raise ValueError(f"unknown parity variant(s) {unknown}; valid: {', '.join(PARITY_VARIANTS)}")
+    base = parity_config(quick)
     steps = steps or (QUICK_PARITY_STEPS if quick else PARITY_STEPS)
-    config = dataclasses.replace(config, total_steps=steps).validate()
+    base = dataclasses.replace(base, total_steps=steps).validate()
     hyper = sra_config.Hyper.create()
     seeds = [int(s) for s in seeds]
 
-    t0 = time.perf_counter()
-    res = sweep.run(config, sweep.grid(hyper, seeds), None, progress=False)
-    sra_wall = time.perf_counter() - t0
-    ret = np.asarray(res.metrics["return"])  # [L, U]
-    tail = max(1, ret.shape[1] // 10)
-    sra_final = np.nanmean(ret[:, -tail:], axis=1)
+    brax_final, brax_wall = None, None
+    if with_brax:
+        # brax rounds its budget up to whole epochs of whole training steps: make epochs divide sra's updates.
+        updates = base.num_updates
+        epochs = max(d for d in range(1, min(num_evals, updates) + 1) if updates % d == 0)
+        brax_final, brax_wall = [], 0.0
+        for s in seeds:
+            progress, wall = _train(base, hyper, num_timesteps=updates * base.buffer_size, num_evals=epochs + 1,
+                                    seed=s, run_evals=True, num_eval_envs=16 if quick else 128)
+            assert progress[-1][1] == updates * base.buffer_size, progress[-1][1]
+            brax_final.append(float(progress[-1][2]["eval/episode_reward"]))
+            brax_wall += wall
+        brax_final = np.asarray(brax_final)
+        print(f"parity brax: {np.mean(brax_final):.2f} +- {np.std(brax_final, ddof=1):.2f} ({brax_wall:.0f}s)",
+              flush=True)
 
-    # brax rounds its budget up to whole epochs of whole training steps: make epochs divide sra's updates.
-    updates = config.num_updates
-    epochs = max(d for d in range(1, min(num_evals, updates) + 1) if updates % d == 0)
-    brax_final, brax_wall = [], 0.0
-    for s in seeds:
-        progress, wall = _train(config, hyper, num_timesteps=updates * config.buffer_size, num_evals=epochs + 1,
-                                seed=s, run_evals=True, num_eval_envs=16 if quick else 128)
-        assert progress[-1][1] == updates * config.buffer_size, progress[-1][1]
-        brax_final.append(float(progress[-1][2]["eval/episode_reward"]))
-        brax_wall += wall
-    brax_final = np.asarray(brax_final)
-
-    r = common.row(
-        "parity", steps=updates * config.buffer_size, seeds=len(seeds), updates=updates,
-        sra_return_mean=float(np.mean(sra_final)), sra_return_sd=float(np.std(sra_final, ddof=1)),
-        brax_return_mean=float(np.mean(brax_final)), brax_return_sd=float(np.std(brax_final, ddof=1)),
-        sra_wall_s=sra_wall, brax_wall_s=brax_wall,
-        sra_returns=[round(float(x), 3) for x in sra_final], brax_returns=[round(float(x), 3) for x in brax_final])
-    print(f"parity ({r['steps']} steps, {len(seeds)} seeds): sra {r['sra_return_mean']:.2f} +- {r['sra_return_sd']:.2f}"
-          f" ({sra_wall:.0f}s), brax {r['brax_return_mean']:.2f} +- {r['brax_return_sd']:.2f} ({brax_wall:.0f}s)",
-          flush=True)
-    return [r]
+    rows = []
+    for variant in variants:
+        config = dataclasses.replace(base, **PARITY_VARIANTS[variant]).validate()
+        t0 = time.perf_counter()
+        res = sweep.run(config, sweep.grid(hyper, seeds), None, progress=False)
+        sra_wall = time.perf_counter() - t0
+        ret = np.asarray(res.metrics["return"])  # [L, U]
+        tail = max(1, ret.shape[1] // 10)
+        sra_final = np.nanmean(ret[:, -tail:], axis=1)
+        sra_last = ret[:, -1]
+        r = common.row(
+            "parity", variant=variant, steps=config.num_updates * config.buffer_size, seeds=len(seeds),
+            updates=config.num_updates,
+            sra_return_mean=float(np.mean(sra_final)), sra_return_sd=float(np.std(sra_final, ddof=1)),
+            sra_last_mean=float(np.nanmean(sra_last)), sra_last_sd=float(np.nanstd(sra_last, ddof=1)),
+            brax_return_mean=None if brax_final is None else float(np.mean(brax_final)),
+            brax_return_sd=None if brax_final is None else float(np.std(brax_final, ddof=1)),
+            sra_wall_s=sra_wall, brax_wall_s=brax_wall,
+            sra_returns=[round(float(x), 3) for x in sra_final],
+            sra_last_returns=[round(float(x), 3) for x in sra_last],
+            brax_returns=None if brax_final is None else [round(float(x), 3) for x in brax_final])
+        print(f"parity sra[{variant}] ({r['steps']} steps, {len(seeds)} seeds): {r['sra_return_mean']:.2f} +- "
+              f"{r['sra_return_sd']:.2f} (last update {r['sra_last_mean']:.2f} +- {r['sra_last_sd']:.2f}; "
+              f"{sra_wall:.0f}s) per seed {r['sra_returns']}", flush=True)
+        rows.append(r)
+    return rows

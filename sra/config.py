@@ -46,6 +46,18 @@ class Config:
     """Normalised observations are clipped to +-obs_clip [ML-Agents]."""
     action_clip: float = 3.0
     """Sampled actions are clipped to +-action_clip and divided by it [ML-Agents 0.17]."""
+    action_transform: str = "clip"
+    """How a Gaussian sample becomes the env's action in [-1, 1]: 'clip' (ML-Agents 0.17: clip to +-action_clip,
+    divide by it) or 'tanh' (brax: tanh of the sample). Log-probs are of the raw sample either way (exact for
+    PPO's ratio: the squashing's Jacobian cancels)."""
+    advantage_norm: str = "buffer"
+    """Advantages normalised over the whole update buffer ('buffer', ML-Agents) or per minibatch ('minibatch',
+    brax)."""
+    entropy_reduce: str = "mean"
+    """Entropy bonus of the Gaussian: 'mean' over action dims (ML-Agents) or 'sum' (brax; A times larger)."""
+    schedule: str = "linear"
+    """lr, epsilon and beta decay linearly over schedule_steps ('linear', ML-Agents) or stay at their initial
+    values ('constant', brax)."""
     max_grad_norm: Optional[float] = None
     """Global-norm gradient clipping; None = off (ML-Agents 0.17 did not clip)."""
     updates_per_chunk: int = 10
@@ -115,6 +127,11 @@ class Config:
             raise ValueError(f"unknown activation {self.activation!r}; valid: {', '.join(ACTIVATIONS)}")
         if not self.hidden_sizes or any(int(h) < 1 for h in self.hidden_sizes):
             raise ValueError(f"hidden_sizes must be positive widths, got {self.hidden_sizes!r}")
+        for name, valid in CHOICES.items():
+            if getattr(self, name) not in valid:
+                raise ValueError(f"unknown {name} {getattr(self, name)!r}; valid: {', '.join(valid)}")
+        if not self.action_clip > 0:
+            raise ValueError(f"action_clip must be > 0, got {self.action_clip!r}")
         if self.goals not in GOAL_SAMPLERS:
             raise ValueError(f"unknown goal sampler {self.goals!r}; valid: {', '.join(GOAL_SAMPLERS)}")
         for name in ("goal_max_leaves", "goal_g_max", "goal_zeta", "goal_candidates", "maturation_window"):
@@ -153,6 +170,8 @@ def _tuplify(v):
 
 
 ACTIVATIONS = ("swish", "relu", "tanh", "elu")
+CHOICES = {"action_transform": ("clip", "tanh"), "advantage_norm": ("buffer", "minibatch"),
+           "entropy_reduce": ("mean", "sum"), "schedule": ("linear", "constant")}
 GOAL_SAMPLERS = ("none", "sagg", "riac", "uniform", "fixed", "switch")
 SWITCH_SAMPLERS = ("sagg", "uniform", "fixed")
 """With goals='switch', Hyper.goal_sampler indexes this tuple."""
@@ -228,6 +247,12 @@ def stack(hypers) -> Hyper:
 PRESETS: Dict[str, Tuple[Dict[str, Any], Dict[str, Any]]] = {
     # The paper's learner: ML-Agents 0.17 PPO as the Sequential-Reacher code configured it.
     "mlagents": ({}, {}),
+    # ML-Agents' learner with brax PPO's loss conventions (brax.training.agents.ppo defaults): tanh-squashed
+    # actions, advantages normalised per minibatch, entropy summed over action dims, constant lr/epsilon/beta.
+    # What still differs from brax: a state-independent log-std (brax: softplus of a network output) and
+    # ML-Agents' small-init mean layer; the buffer and minibatching stay ML-Agents' (bench/brax_baseline.py).
+    "brax": ({"action_transform": "tanh", "advantage_norm": "minibatch", "entropy_reduce": "sum",
+              "schedule": "constant"}, {}),
     # Plain `python train.py`: the paper's learner and env, cut to a budget a 2-core CPU trains in minutes.
     # Shorter rollouts (4x the updates per step) learn the task in fewer steps; touches per episode rise
     # from ~2 (random) to ~7 in 3M steps (measured, CPU).

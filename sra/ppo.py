@@ -5,7 +5,8 @@ ML-Agents details kept: separate actor and critic MLPs (2 x 128, swish), a Gauss
 state-independent log-std (init 0) and a small-init mean layer, sampled actions clipped to [-3, 3] / 3 for
 the env (log-probs of the unclipped sample), value loss clipped with the same epsilon as the policy,
 loss = policy + 0.5 value - beta entropy, advantages normalised over the whole update buffer, linear decay
-of lr, epsilon and beta over `schedule_steps` learner steps.
+of lr, epsilon and beta over `schedule_steps` learner steps. The 'brax' preset switches four of these to
+brax PPO's conventions (Config.action_transform, advantage_norm, entropy_reduce, schedule).
 """
 
 from __future__ import annotations
@@ -125,23 +126,29 @@ def gaussian_log_prob(x, mean, log_std):
     return jnp.sum(-0.5 * z * z - log_std - 0.5 * jnp.log(2 * jnp.pi), axis=-1)
 
 
-def gaussian_entropy(log_std):
-    """Mean entropy per action dim, as ML-Agents reports and weights it: [..., A] -> [...]."""
-    return jnp.mean(0.5 * _LOG_2PI_E + log_std, axis=-1)
+def gaussian_entropy(log_std, reduce: str = "mean"):
+    """Entropy per action dim, averaged (ML-Agents reports and weights it so) or summed (brax): [..., A] -> [...]."""
+    per_dim = 0.5 * _LOG_2PI_E + log_std
+    return jnp.sum(per_dim, axis=-1) if reduce == "sum" else jnp.mean(per_dim, axis=-1)
+
+
+def to_env_action(config: Config, raw):
+    """The env's action in [-1, 1] from a Gaussian sample (Config.action_transform)."""
+    if config.action_transform == "tanh":
+        return jnp.tanh(raw)
+    return jnp.clip(raw, -config.action_clip, config.action_clip) / config.action_clip
 
 
 def sample_action(nets: Networks, params: Params, norm_obs, key):
     """Returns (raw sample [.., A] for the log-prob, env action clipped to [-1, 1], log-prob [..])."""
     mean, log_std = policy(nets, params, norm_obs)
     raw = mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
-    clip = nets.config.action_clip
-    return raw, jnp.clip(raw, -clip, clip) / clip, gaussian_log_prob(raw, mean, log_std)
+    return raw, to_env_action(nets.config, raw), gaussian_log_prob(raw, mean, log_std)
 
 
 def deterministic_action(nets: Networks, params: Params, norm_obs):
     mean, _ = policy(nets, params, norm_obs)
-    clip = nets.config.action_clip
-    return jnp.clip(mean, -clip, clip) / clip
+    return to_env_action(nets.config, mean)
 
 
 def compute_gae(rewards, values, next_values, dones, terminations, gamma, lam):
@@ -179,7 +186,12 @@ class Batch(NamedTuple):
 
 
 def schedules(config: Config, hyper: Hyper, learner_steps) -> Dict[str, jax.Array]:
-    """ML-Agents' linear decays of lr (to 1e-10), epsilon and beta over schedule_steps learner steps."""
+    """ML-Agents' linear decays of lr (to 1e-10), epsilon and beta over schedule_steps learner steps, or the
+    initial values throughout (Config.schedule == 'constant')."""
+    if config.schedule == "constant":
+        zero = jnp.zeros_like(jnp.asarray(learner_steps, jnp.float32))
+        return {"learning_rate": hyper.learning_rate + zero, "clip_eps": hyper.clip_eps + zero,
+                "entropy_coef": hyper.entropy + zero}
     n = config.schedule_steps
     return {
         "learning_rate": optax.linear_schedule(hyper.learning_rate, 1e-10, n)(learner_steps),
@@ -189,6 +201,8 @@ def schedules(config: Config, hyper: Hyper, learner_steps) -> Dict[str, jax.Arra
 
 
 def loss_fn(params: Params, nets: Networks, learner: Learner, mb: Batch, clip_eps, entropy_coef, value_coef):
+    if nets.config.advantage_norm == "minibatch":
+        mb = mb._replace(advantages=(mb.advantages - mb.advantages.mean()) / (mb.advantages.std() + 1e-8))
     norm_obs = normalize(nets, learner, mb.obs)
     mean, log_std = policy(nets, params, norm_obs)
     log_probs = gaussian_log_prob(mb.raw_actions, mean, log_std)
@@ -200,7 +214,7 @@ def loss_fn(params: Params, nets: Networks, learner: Learner, mb: Batch, clip_ep
     v_clipped = mb.values + jnp.clip(v - mb.values, -clip_eps, clip_eps)
     value_loss = jnp.mean(jnp.maximum((mb.returns - v) ** 2, (mb.returns - v_clipped) ** 2))
 
-    entropy = jnp.mean(gaussian_entropy(log_std))
+    entropy = jnp.mean(gaussian_entropy(log_std, nets.config.entropy_reduce))
     total = policy_loss + value_coef * value_loss - entropy_coef * entropy
     log_ratio = log_probs - mb.log_probs
     stats = {
@@ -217,8 +231,9 @@ def update(nets: Networks, learner: Learner, batch: Batch, hyper: Hyper, learner
     """num_epochs passes of shuffled minibatches over `batch` ([N] samples). Returns (learner, stats)."""
     cfg = nets.config
     sched = schedules(cfg, hyper, learner_steps)
-    adv = batch.advantages
-    batch = batch._replace(advantages=(adv - adv.mean()) / (adv.std() + 1e-8))
+    if cfg.advantage_norm == "buffer":
+        adv = batch.advantages
+        batch = batch._replace(advantages=(adv - adv.mean()) / (adv.std() + 1e-8))
     lr = sched["learning_rate"]
     grad_fn = jax.grad(loss_fn, has_aux=True)
     n_mb = cfg.num_minibatches

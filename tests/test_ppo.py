@@ -63,9 +63,45 @@ def test_schedules_decay_linearly_like_mlagents():
     assert float(s_end["entropy_coef"]) == pytest.approx(1e-5, rel=1e-4)
 
 
-def _train_probe(env, steps=6000, **hyper):
+def test_brax_conventions():
+    """The four switches of the 'brax' preset, each against its definition."""
+    cfg, h = preset("brax")
+    assert (cfg.action_transform, cfg.advantage_norm, cfg.entropy_reduce, cfg.schedule) == (
+        "tanh", "minibatch", "sum", "constant")
+    raw = jnp.asarray([-10.0, -0.5, 0.0, 2.0, 4.0])
+    np.testing.assert_allclose(ppo.to_env_action(cfg, raw), np.tanh(raw), rtol=1e-6)
+    np.testing.assert_allclose(ppo.to_env_action(preset("mlagents")[0], raw), [-1, -0.5 / 3, 0, 2 / 3, 1], rtol=1e-6)
+    log_std = jnp.asarray([-0.2, 0.4, 0.1, 0.0])
+    assert float(ppo.gaussian_entropy(log_std, "sum")) == pytest.approx(4 * float(ppo.gaussian_entropy(log_std)))
+    for steps in (0, 10 ** 6, 10 ** 9):  # constant: the initial values, however far into training
+        s = ppo.schedules(cfg, h, steps)
+        assert float(s["learning_rate"]) == pytest.approx(3e-4)
+        assert float(s["clip_eps"]) == pytest.approx(0.2) and float(s["entropy_coef"]) == pytest.approx(5e-3)
+
+
+def test_minibatch_advantage_norm_makes_the_loss_scale_free():
+    """Per-minibatch normalisation: the loss of a*adv + b (a > 0) equals that of adv; without it, it does not."""
+    rng = np.random.default_rng(0)
+    n, obs_size = 64, 37
+    mb = ppo.Batch(*(jnp.asarray(x, jnp.float32) for x in (
+        rng.normal(size=(n, obs_size)), rng.normal(size=(n, 4)), rng.normal(size=n) - 5.0, rng.normal(size=n),
+        rng.normal(size=n), rng.normal(size=n))))
+    shifted = mb._replace(advantages=7.0 * mb.advantages + 3.0)
+    losses = {}
+    for norm in ("minibatch", "buffer"):
+        cfg = preset("tiny", advantage_norm=norm)[0]
+        nets = ppo.make_networks(cfg, 4)
+        learner = ppo.init_learner(nets, jax.random.PRNGKey(0), obs_size)
+        losses[norm] = [float(ppo.loss_fn(learner.params, nets, learner, b, 0.2, 0.0, 0.5)[1]["policy_loss"])
+                        for b in (mb, shifted)]
+    assert losses["minibatch"][0] == pytest.approx(losses["minibatch"][1], rel=1e-4)
+    assert abs(losses["buffer"][0] - losses["buffer"][1]) > 0.1
+
+
+def _train_probe(env, steps=6000, **fields):
+    hyper = {k: fields.pop(k) for k in list(fields) if k in ("gamma",)}
     cfg, h = preset("tiny", env=env, total_steps=steps, num_envs=8, rollout_length=16, minibatch_size=32,
-                    num_epochs=4, hidden_sizes=(16, 16), schedule_steps=10 ** 9)
+                    num_epochs=4, hidden_sizes=(16, 16), schedule_steps=10 ** 9, **fields)
     h = h.replace(**{k: jnp.float32(v) for k, v in {"learning_rate": 3e-3, "entropy": 0.0, **hyper}.items()})
     tr = make_train(cfg)
     state, metrics = jax.jit(tr.train)(h, jax.random.PRNGKey(0))
@@ -89,8 +125,9 @@ def test_probe_discount():
     assert v[0] == pytest.approx(0.9, abs=0.08)
 
 
-def test_probe_best_action():
-    tr, state = _train_probe("probe_action", steps=12000)
+@pytest.mark.parametrize("transform", ["clip", "tanh"])
+def test_probe_best_action(transform):
+    tr, state = _train_probe("probe_action", steps=12000, action_transform=transform)
     obs = jnp.asarray([[1.0, 1.0], [-1.0, 1.0]])
     norm = ppo.normalize(tr.nets, state.learner, obs)
     mean, _ = ppo.policy(tr.nets, state.learner.params, norm)
