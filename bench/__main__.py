@@ -1,7 +1,7 @@
 """`python -m bench [--quick] [--only NAME,...] [--out DIR]`: run the benchmarks, write DIR/results.json and
 DIR/results.md (Markdown tables for BENCHMARKS.md; every row names its device).
 
-Benchmarks: env (env_throughput), train (train_throughput), fixes (train_throughput.run_fixes: the
+Benchmarks: env (env_throughput), walker (env_throughput.run_walker: the quadruped's env vs bare MJX), train (train_throughput), fixes (train_throughput.run_fixes: the
 profiled fixes' before/after), scaling (+ scaling.png), brax (brax_baseline),
 goals (goal_sampler: SAGG-RIAC's share of an iteration) and
 parity (brax_baseline.parity; long) only when named. On GPU set XLA_PYTHON_CLIENT_PREALLOCATE=false
@@ -25,7 +25,7 @@ import jax
 
 from bench import brax_baseline, common, env_throughput, goal_sampler, scaling, train_throughput
 
-DEFAULT = ("train", "fixes", "scaling", "brax", "env")
+DEFAULT = ("train", "fixes", "scaling", "brax", "env", "walker")
 ALL = DEFAULT + ("goals", "parity")
 DEVICE_KEYS = ("device", "platform", "num_devices", "jax")
 
@@ -34,6 +34,8 @@ def run_bench(name: str, quick: bool, out: str, names, args) -> List[Dict]:
     n = args.learners
     if name == "env":
         return env_throughput.run(quick)
+    if name == "walker":
+        return env_throughput.run_walker(quick)
     if name == "train":
         return train_throughput.run(quick, n)
     if name == "goals":

@@ -11,6 +11,10 @@ inside the scan. Programs:
 - learners: B/20 learners x `wrap_for_training(env, 20)` under `jax.vmap`, the env as the training loop
   runs it. Under that vmap AutoReset's `lax.cond` becomes a select, so the reset is computed every step.
 - reset every step: the env program with episode_length=1, so AutoReset's reset branch runs every decision.
+
+`run_walker` does the same env-vs-bare comparison for the quadruped with joint actions (`walker`): bare is
+the servo targets written to `ctrl`, then `substeps` (5) x `mjx.step`, no kinematics pass, reward, falls,
+observation or reset.
 """
 
 from __future__ import annotations
@@ -96,6 +100,50 @@ def bare_program(env, batch: int, decisions: int):
         return jax.lax.scan(body, data, jax.random.split(key, decisions))[0]
 
     return init, run
+
+
+def walker_bare_program(env, batch: int, decisions: int):
+    """The walker's physics alone: targets centre + action x half-range into `ctrl`, `substeps` x `mjx.step`."""
+    m, cfg = env.mjx_model, env.config
+    data0 = env._init_data
+
+    def init(key):
+        return jax.tree.map(lambda x: jnp.broadcast_to(x, (batch,) + x.shape).copy(), data0)
+
+    def decide(data, a):
+        data = data.replace(ctrl=env._centre + env._half * a)
+        return jax.lax.scan(lambda d, _: (mjx.step(m, d), None), data, None, length=cfg.substeps)[0]
+
+    def run(data, key):
+        def body(d, k):
+            return jax.vmap(decide)(d, _actions(k, (batch, env.action_size))), None
+        return jax.lax.scan(body, data, jax.random.split(key, decisions))[0]
+
+    return init, run
+
+
+WALKER_BATCHES = (1024, 16384)
+QUICK_WALKER_BATCHES = (20,)
+
+
+def run_walker(quick: bool = False, batches: Optional[Sequence[int]] = None) -> List[Dict]:
+    """The quadruped (`walker`, joint actions): env vs bare `mjx.step` at each batch, one row each."""
+    batches = batches or (QUICK_WALKER_BATCHES if quick else WALKER_BATCHES)
+    decisions, repeats = sizes(quick)
+    env = envs.make("walker")
+    rows = []
+    for b in batches:
+        e = measure(env_program, env, b, decisions, repeats)
+        bare = measure(walker_bare_program, env, b, decisions, repeats)
+        r = common.row("walker_env", batch=b, decisions=decisions, substeps=env.config.substeps,
+                       env_decisions_per_s=e["decisions_per_s"], bare_decisions_per_s=bare["decisions_per_s"],
+                       ratio_env_bare=e["decisions_per_s"] / bare["decisions_per_s"],
+                       env_compile_s=e["compile_s"], bare_compile_s=bare["compile_s"],
+                       peak_mib=common.mib(common.peak_bytes()))
+        print(f"walker B={b}: env {r['env_decisions_per_s']:.3g}/s, bare {r['bare_decisions_per_s']:.3g}/s "
+              f"(env/bare {r['ratio_env_bare']:.2f})", flush=True)
+        rows.append(r)
+    return rows
 
 
 def measure(program, env, batch: int, decisions: int, repeats: int) -> Dict:

@@ -2,6 +2,7 @@
 # One device-tool call (<= 10 min): the GPU rows earlier calls left out, in priority order under one deadline.
 #   run: bash scripts/gpu_fill.sh   (carry .whl)   -> $OUT/bench/{results.json,results.md,log.txt}
 # train/scaling at 1..256 learners (peak memory per row), fixes at 1 learner, the SAGG sampler's share at 512,
+# the walker's env vs bare MJX,
 # then the train rows under XLA command buffers for while loops and conditionals (a latency experiment).
 BUDGET=${BUDGET:-570}
 T0=$(date +%s)
@@ -19,6 +20,7 @@ step() {  # step CAP ARGS...: python -m bench ARGS with timeout min(CAP, time le
 step 200 --only train,scaling --learners ${FILL_LEARNERS:-1,8,64,256}
 step 100 --only fixes --learners 1
 step 110 --only goals --learners 512
+step 90 --only walker
 CB=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE
 XLA_FLAGS="--xla_gpu_enable_command_buffer=$CB" step 150 --only train --learners 1,64 --label "command buffers $CB"
 echo "== done at +$(( $(date +%s) - T0 ))s" | tee -a $OUT/bench/log.txt

@@ -336,11 +336,11 @@ def make_train(config: Config) -> Trainer:
             s = s.replace(info=dict(s.info, **written))
             action = ppo.deterministic_action(nets, learner.params, ppo.normalize(nets, learner, s.obs))
             s = ev.step(s, action)
-            return (s, jnp.minimum(best, jnp.linalg.norm(s.info["hand"] - goals, axis=-1))), None
+            return (s, jnp.minimum(best, jnp.linalg.norm(env.achieved(s) - goals, axis=-1))), None
 
-        start = jnp.linalg.norm(s.info["hand"] - goals, axis=-1)
+        start = jnp.linalg.norm(env.achieved(s) - goals, axis=-1)
         (s, best), _ = jax.lax.scan(body, (s, start), None, length=env.config.episode_length)
-        return {"eval_error": jnp.linalg.norm(s.info["hand"] - goals, axis=-1), "eval_closest": best}
+        return {"eval_error": jnp.linalg.norm(env.achieved(s) - goals, axis=-1), "eval_closest": best}
 
     return Trainer(config, env, nets, init, run_chunk, train, evaluate if goal_mode else None)
 

@@ -5,12 +5,14 @@ from __future__ import annotations
 import dataclasses
 from typing import Callable, Dict, Tuple
 
-from sra.envs import goal_reacher, reacher
+from sra.envs import goal_reacher, reacher, walker
 
 # name -> (env class, config class, presets)
 _REGISTRY: Dict[str, Tuple[Callable, type, dict]] = {
     "sequential_reacher": (reacher.SequentialReacher, reacher.ReacherConfig, reacher.PRESETS),
     "goal_reacher": (goal_reacher.GoalReacher, goal_reacher.GoalReacherConfig, goal_reacher.PRESETS),
+    "walker": (walker.Walker, walker.WalkerConfig, walker.PRESETS),
+    "walker_primitives": (walker.WalkerPrimitives, walker.WalkerPrimitivesConfig, walker.PRIMITIVE_PRESETS),
 }
 
 

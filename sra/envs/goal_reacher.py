@@ -130,6 +130,10 @@ class GoalReacher(SequentialReacher):
         """|goal| ≤ reach (from the shoulder, the origin): [..., 3] -> [...]."""
         return jnp.linalg.norm(goal, axis=-1) <= self.reach
 
+    def achieved(self, state: State) -> jax.Array:
+        """Where the attempt stands now in goal space, [..., 3]: the hand (what evaluations compare to goals)."""
+        return state.info["hand"]
+
     # ------------------------------------------------------------------ brax Env interface
     def reset(self, rng: jax.Array) -> State:
         rng, k_goal, k_pending = jax.random.split(rng, 3)
