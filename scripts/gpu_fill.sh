@@ -1,9 +1,9 @@
 #!/bin/bash
 # One device-tool call (<= 10 min): the GPU rows earlier calls left out, in priority order under one deadline.
 #   run: bash scripts/gpu_fill.sh   (carry .whl)   -> $OUT/bench/{results.json,results.md,log.txt}
-# train/scaling at 1..256 learners (peak memory per row), fixes at 1 learner, the SAGG sampler's share at 512,
-# the walker's env vs bare MJX,
-# then the train rows under XLA command buffers for while loops and conditionals (a latency experiment).
+# train/scaling at 1..256 learners (peak memory per row), the walker's env vs bare MJX, fixes at 1 learner, the
+# train row at 1 learner under XLA command buffers for while loops and conditionals (a latency experiment), and
+# the SAGG sampler's share at 512 learners.
 BUDGET=${BUDGET:-570}
 T0=$(date +%s)
 source scripts/gpu_env.sh
@@ -18,9 +18,9 @@ step() {  # step CAP ARGS...: python -m bench ARGS with timeout min(CAP, time le
   timeout $cap python -m bench --out $OUT/bench "$@" 2>&1 | grep -v -e "Failed to import warp" -e "Failed to import mujoco_warp" | tee -a $OUT/bench/log.txt
 }
 step 200 --only train,scaling --learners ${FILL_LEARNERS:-1,8,64,256}
-step 100 --only fixes --learners 1
-step 110 --only goals --learners 512
 step 90 --only walker
+step 100 --only fixes --learners 1
 CB=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE
-XLA_FLAGS="--xla_gpu_enable_command_buffer=$CB" step 150 --only train --learners 1,64 --label "command buffers $CB"
+XLA_FLAGS="--xla_gpu_enable_command_buffer=$CB" step 100 --only train --learners 1 --label "command buffers $CB"
+step 110 --only goals --learners 512
 echo "== done at +$(( $(date +%s) - T0 ))s" | tee -a $OUT/bench/log.txt
