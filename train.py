@@ -69,7 +69,8 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--updates-per-chunk", type=_positive_int, default=None, help="updates per jitted chunk "
                    "(progress and checkpoints happen between chunks)")
     g = p.add_argument_group("learners (each a traced hyperparameter; several values = one batched program)")
-    g.add_argument("--seeds", default="1", help="number of seeds N (seeds 0..N-1) or a comma list, e.g. 3,7")
+    g.add_argument("--seeds", default=None, help="number of seeds N (seeds 0..N-1) or a comma list, e.g. 3,7 "
+                   "(default 1; a sweep's own default for --sweep)")
     g.add_argument("--seed", type=int, default=None, help="train the single seed S (same as --seeds S,); a "
                    "learner's key is PRNGKey(seed) in every condition")
     g.add_argument("--onset", type=_steps, default=400_000, help="learner step at which the movement penalty "

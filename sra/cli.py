@@ -118,7 +118,7 @@ def main(args, parse_value: Callable) -> int:
 
     on_chunk = None
     if study is not None:
-        seeds = parse_seeds(args.seeds if args.seeds != "1" else study.DEFAULTS["seeds"])
+        seeds = parse_seeds(args.seeds if args.seeds is not None else study.DEFAULTS["seeds"])
         if hasattr(study, "learners"):  # a study with its own conditions
             learners = study.learners(base, seeds)
         else:
@@ -135,9 +135,9 @@ def main(args, parse_value: Callable) -> int:
                 axes["onset"] = parse_float_list(args.onsets, "--onsets", integer=True)
             if args.entropies:
                 axes["entropy"] = parse_float_list(args.entropies, "--entropies")
-            learners = sweep.grid(base, parse_seeds(args.seeds), **axes)
+            learners = sweep.grid(base, parse_seeds(args.seeds or "1"), **axes)
         else:
-            learners = sweep.grid(base, parse_seeds(args.seeds))
+            learners = sweep.grid(base, parse_seeds(args.seeds or "1"))
             learners.conditions[0]["name"] = sweep.condition_name(
                 {"onset": args.onset, "entropy": args.entropy})
         name = config.env

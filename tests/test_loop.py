@@ -247,3 +247,21 @@ def test_train_py_end_to_end(tmp_path):
     assert spec["steps"] == 512 and len(spec["learners"]["seed"]) == 2
     r = _cli("--resume", str(out), "--no-progress")
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+def test_cli_seeds_1_with_a_sweep_means_one_seed(monkeypatch, tmp_path):
+    """`--seeds 1` is one seed per condition, not the sweep's default (the flag's default is 'unset')."""
+    class Stop(Exception):
+        pass
+
+    sizes = []
+
+    def fake_run(config, learners, *args, **kwargs):
+        sizes.append(learners.size)
+        raise Stop
+
+    monkeypatch.setattr(sweep, "run", fake_run)
+    for seeds, want in ((("--seeds", "1"), 8), ((), 8 * 5)):  # 4 onsets x 2 entropies x seeds
+        with pytest.raises(Stop):
+            train_main("--sweep", "critical_period", "--preset", "tiny", "--out", str(tmp_path / str(want)), *seeds)
+    assert sizes == [8, 40]
