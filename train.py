@@ -6,6 +6,8 @@
     python train.py --sweep critical_period --seeds 20
     python train.py --env goal_reacher --goals sagg      # goal-conditioned arm, SAGG-RIAC goals
     python train.py --sweep sagg_reacher --seeds 10      # SAGG vs uniform vs fixed targets vs McSAGG
+    python train.py --env walker --preset brax           # the quadruped walks on joint targets
+    python train.py --sweep sagg_walker                  # the same four conditions with motor primitives (GPU)
     python train.py --resume runs/<dir>
 
 This file is intentionally thin: flags -> Config / Hyper / learner table -> sra.sweep.run.

@@ -1,7 +1,8 @@
 #!/bin/bash
 # One device-tool call (<= 10 min): studies, each under the call's deadline, results tarred into $OUT.
-#   STUDIES="cp sagg parity" SEEDS_CP=20 SEEDS_SAGG=10 bash scripts/gpu_studies.sh      (carry .whl)
-#   -> $OUT/cp.tgz (config.json, metrics.npz, progress.csv, log) and $OUT/sagg.tgz (the run dir, no checkpoints)
+#   STUDIES="cp sagg walker parity" SEEDS_CP=20 SEEDS_SAGG=10 bash scripts/gpu_studies.sh      (carry .whl)
+#   -> $OUT/cp.tgz (config.json, metrics.npz, progress.csv, log), $OUT/sagg.tgz and $OUT/walker.tgz (the run
+#   dirs, no checkpoints)
 # The analysis (figures, REPORT.md) runs afterwards on any machine: python -m sra.analysis DIR,
 # python -m sweeps.sagg_reacher DIR.
 BUDGET=${BUDGET:-575}
@@ -15,6 +16,7 @@ for study in ${STUDIES:-cp sagg}; do
   case $study in
     cp)   dir=/tmp/cp; args="--sweep critical_period --seeds ${SEEDS_CP:-20} ${CP_ARGS}";;
     sagg) dir=/tmp/sagg; args="--sweep sagg_reacher --seeds ${SEEDS_SAGG:-10} ${SAGG_ARGS}";;
+    walker) dir=/tmp/walker; args="--sweep sagg_walker --seeds ${SEEDS_WALKER:-10} --updates-per-chunk 5 ${WALKER_ARGS}";;
     parity) echo "== $(date +%T) parity (timeout ${l}s)" | tee -a $OUT/log.txt
           mkdir -p $OUT/bench; timeout $l python -m bench --only parity --out $OUT/bench 2>&1 | tail -n 50 >> $OUT/log.txt
           continue;;
