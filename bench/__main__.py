@@ -7,8 +7,8 @@ goals (goal_sampler: SAGG-RIAC's share of an iteration) and
 parity (brax_baseline.parity; long) only when named. On GPU set XLA_PYTHON_CLIENT_PREALLOCATE=false
 before python starts, or the peak-memory columns mean nothing.
 
-Rows of benchmarks not rerun (or measured on another device) are kept from an existing results.json, so
-`--only parity` adds to an earlier full run instead of replacing it.
+Rows not rerun (other benchmarks, variants, sizes, labels or devices) are kept from an existing results.json,
+so `--only parity` adds to an earlier full run instead of replacing it.
 """
 
 from __future__ import annotations
@@ -92,7 +92,9 @@ def write_results(rows: List[Dict], out: str, meta: Dict) -> int:
     """Writes out/results.json ({"meta", "rows"}) and out/results.md. Rows of an existing results.json
     from other benchmarks or devices are kept; returns how many."""
     path = os.path.join(out, "results.json")
-    ident = lambda r: (r["bench"], r.get("label")) + tuple(r.get(k) for k in DEVICE_KEYS)  # noqa: E731
+    # A row is replaced only by a new row of the same benchmark, label, variant, size and device: a rerun at
+    # other sizes or of other variants adds to the table.
+    ident = lambda r: tuple(r.get(k) for k in ("bench", "label", "variant", "learners", "batch") + DEVICE_KEYS)  # noqa: E731
     kept = []
     if os.path.exists(path):
         with open(path) as f:

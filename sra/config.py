@@ -249,8 +249,9 @@ PRESETS: Dict[str, Tuple[Dict[str, Any], Dict[str, Any]]] = {
     "mlagents": ({}, {}),
     # ML-Agents' learner with brax PPO's loss conventions (brax.training.agents.ppo defaults): tanh-squashed
     # actions, advantages normalised per minibatch, entropy summed over action dims, constant lr/epsilon/beta.
-    # What still differs from brax: a state-independent log-std (brax: softplus of a network output) and
-    # ML-Agents' small-init mean layer; the buffer and minibatching stay ML-Agents' (bench/brax_baseline.py).
+    # What still differs from brax: a state-independent log-std (brax: softplus of a network output),
+    # ML-Agents' small-init mean layer, and the entropy bonus (brax adds the tanh's log-det-Jacobian at a sample;
+    # here the raw Gaussian's); the buffer and minibatching stay ML-Agents' (bench/brax_baseline.py).
     "brax": ({"action_transform": "tanh", "advantage_norm": "minibatch", "entropy_reduce": "sum",
               "schedule": "constant"}, {}),
     # Plain `python train.py`: the paper's learner and env, cut to a budget a 2-core CPU trains in minutes.

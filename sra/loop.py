@@ -110,7 +110,8 @@ class Trainer(NamedTuple):
     train: Callable
     evaluate: Optional[Callable] = None
     """With a goal sampler: evaluate(state, hyper, goals [G, D]) -> {'eval_error', 'eval_closest': [G]}, the
-    deterministic policy's final and closest hand distance to each goal over one episode."""
+    deterministic policy's final and closest distance of `env.achieved` (the arm's hand, the walker's outcome) to
+    each goal over one episode."""
 
 
 def sampler_params(hyper: Hyper) -> G.SaggParams:

@@ -56,3 +56,10 @@ def test_results_files(rows, tmp_path):
     assert [r["bench"] for r in data["rows"]] == ["env", "train"] and data["meta"]["platform"] == "cpu"
     md = (tmp_path / "results.md").read_text()
     assert "### env" in md and "### train" in md and "| cpu (cpu x1, jax" in md
+    # The same rows again replace themselves; another size, variant or label adds a row beside them.
+    assert bench_main.write_results(train, str(tmp_path), {"quick": True}) == 1
+    for extra in ({"learners": 7}, {"variant": "tanh"}, {"label": "some XLA flags"}):
+        before = len(json.loads((tmp_path / "results.json").read_text())["rows"])
+        bench_main.write_results([dict(train[0], **extra)], str(tmp_path), {"quick": True})
+        assert len(json.loads((tmp_path / "results.json").read_text())["rows"]) == before + 1, extra
+    assert "### train (some XLA flags)" in (tmp_path / "results.md").read_text()

@@ -224,8 +224,9 @@ def test_goals_flow_from_goal_pending_and_the_last_one_stays(prim, gait_step):
     np.testing.assert_allclose(s1.obs[:, 26:28], s1.info["goal"])
     assert not np.allclose(s1.info["goal_pending"], pending)
     s2 = step(s1.replace(info=dict(s1.info, goal_pending=pending)), jnp.zeros((B, 24)))
-    # Decision 2 truncates: the written pending goal stays for AutoReset's after_reset.
-    assert np.all(np.asarray(s2.done) == 1) and np.all(np.asarray(s2.info["truncation"]) == 1)
+    # Decision 2 ends the episode as a termination (nothing is bootstrapped past the last attempt); the written
+    # pending goal stays for AutoReset's after_reset.
+    assert np.all(np.asarray(s2.done) == 1) and np.all(np.asarray(s2.info["truncation"]) == 0)
     np.testing.assert_allclose(s2.info["goal_pending"], pending)
     np.testing.assert_allclose(s2.metrics["goal"], s1.info["goal"])
     restarted = jax.vmap(env.after_reset)(s2)
@@ -310,16 +311,32 @@ def test_training_loop_walker_joint_actions():
     assert np.all(m["nonfinite_env"] == 0)
 
 
-def test_evaluation_reads_the_walkers_outcome():
-    """`Trainer.evaluate` compares goals with the env's `achieved` (the walker's outcome, not an arm's hand)."""
+def test_evaluation_reads_the_walkers_outcome(prim):
+    """`Trainer.evaluate` compares goals with the env's `achieved` (the walker's outcome, not an arm's hand): a
+    policy set to the forward gait must score |goal - that gait's outcome|, replayed here by hand."""
+    from sra import ppo
     from sra.loop import cached_trainer
+    env, reset, step = prim
     cfg, h = preset("tiny", env="walker_primitives", goals="sagg")
     tr = cached_trainer(cfg)
     state = jax.jit(tr.init)(h, jax.random.PRNGKey(0))
+    # The actor's last layer outputs the forward gait whatever the observation (clip(raw, +-3) / 3 = FORWARD).
+    actor = jax.tree.map(lambda x: x, state.learner.params.actor)
+    last = actor["params"]["MLP_0"]["Dense_2"]
+    actor["params"]["MLP_0"]["Dense_2"] = {"kernel": jnp.zeros_like(last["kernel"]),
+                                           "bias": 3.0 * jnp.asarray(FORWARD, jnp.float32)}
+    learner = state.learner.replace(params=state.learner.params.replace(actor=actor))
+    state = state.replace(learner=learner)
     goals = jnp.asarray(tr.env.fixed_targets())
     ev = jax.jit(tr.evaluate)(state, h, goals)
-    err, closest = np.asarray(ev["eval_error"]), np.asarray(ev["eval_closest"])
-    assert err.shape == closest.shape == (4,) and np.all(np.isfinite(err))
+
+    s = jax.vmap(env.with_goal)(reset(jax.random.split(jax.random.PRNGKey(0), B)), goals)
+    action = ppo.deterministic_action(tr.nets, learner.params, ppo.normalize(tr.nets, learner, s.obs))
+    np.testing.assert_allclose(action, np.broadcast_to(FORWARD, (B, 24)), atol=1e-6)
+    outcome = np.asarray(step(s, action).info["outcome"])
+    assert outcome[0, 0] > 0.5  # the gait walks: a zero 'achieved' could not pass the checks below
+    want = np.linalg.norm(np.asarray(goals) - outcome, axis=-1)
+    np.testing.assert_allclose(ev["eval_error"], want, rtol=1e-3, atol=1e-4)
     # One period from rest: the closest distance is the smaller of doing nothing (|goal|) and the outcome's.
-    np.testing.assert_allclose(closest, np.minimum(err, np.linalg.norm(goals, axis=-1)), rtol=1e-5)
-    assert np.all(err < 2.0)  # a near-zero initial policy barely moves: the error is about |goal| <= 1
+    np.testing.assert_allclose(ev["eval_closest"], np.minimum(want, np.linalg.norm(goals, axis=-1)), rtol=1e-3,
+                               atol=1e-4)

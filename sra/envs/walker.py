@@ -154,7 +154,8 @@ class WalkerPrimitivesConfig(WalkerConfig):
     episode_length: int = 1
     """Decisions (primitive periods, attempts) per episode. 1: every attempt starts from the rest posture, so
     the outcome is a function of the motor vector alone, as in the robot experiment. n > 1 chains primitives,
-    each starting where the last one left the body."""
+    each starting where the last one left the body. The episode's last decision terminates it (done 1,
+    truncation 0): nothing is bootstrapped past the last attempt."""
     reset_noise: float = 0.0
     """Deterministic rest posture by default (see `episode_length`)."""
     omega: float = 2.0 * math.pi
@@ -379,7 +380,9 @@ class WalkerPrimitives(Walker):
     goal_conditioned = True
     action_joints = (0, 1) * 12
     """Each primitive parameter (offset, amplitude, phase) belongs to its joint's group (0 hips, 1 knees): under
-    the maturational clock a group's command range limits all three around the standing pose."""
+    the maturational clock a group's command range r clips all three to ±r. For offsets and amplitudes that
+    limits how far the joint moves from the standing pose; for phases it only narrows the joints' relative timing
+    (to ±r·phase_range), not the size of the motion."""
 
     def __init__(self, config: WalkerPrimitivesConfig = WalkerPrimitivesConfig()):
         super().__init__(config)
@@ -491,17 +494,20 @@ class WalkerPrimitives(Walker):
         dist = jnp.linalg.norm(goal - outcome)
 
         t = info["t"] % cfg.episode_length + 1
-        truncated = (t >= cfg.episode_length) & ~nonfinite
+        # The episode's last attempt ends it as a termination, not a time-limit truncation: the episode *is* its
+        # attempts (one from rest in the paper preset), nothing follows them, so PPO must not bootstrap a value of
+        # the posture the last primitive left (a state no episode continues from) into that attempt's advantage.
+        last = (t >= cfg.episode_length) & ~nonfinite
         # The next decision is the next attempt, at the pending goal. On the episode's last decision the pending
         # goal stays for `after_reset` to start the next episode with.
-        retarget = ~truncated & ~nonfinite
+        retarget = ~last & ~nonfinite
         rng, key = jax.random.split(info["rng"])
         new_info = dict(info)
         new_info.update(
             rng=rng,
             goal=jnp.where(retarget, jnp.clip(info["goal_pending"], self._glo, self._ghi), goal),
             goal_pending=jnp.where(retarget, self.uniform_goal(key), info["goal_pending"]),
-            outcome=outcome, t=t, truncation=truncated.astype(jnp.float32),
+            outcome=outcome, t=t, truncation=jnp.float32(0.0),
         )
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
         metrics = dict(state.metrics)
@@ -513,7 +519,7 @@ class WalkerPrimitives(Walker):
             "fallen": f32(self._fallen(data) & ~nonfinite), "nonfinite": f32(nonfinite),
         })
         obs = jnp.where(nonfinite, 0.0, self._obs(data, new_info))
-        done = (truncated | nonfinite).astype(jnp.float32)
+        done = (last | nonfinite).astype(jnp.float32)
         return state.replace(pipeline_state=data, obs=obs, reward=f32(comp), done=done, metrics=metrics,
                              info=new_info)
 
