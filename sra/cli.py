@@ -190,8 +190,12 @@ def _finish(result: sweep.Result, analyse: Optional[Callable] = None) -> int:
         def mean(x):
             return float(np.nanmean(x)) if np.isfinite(x).any() else float("nan")
 
-        print(f"touches per episode: first tenth of training {mean(touches[:, :tenth]):.2f} -> "
-              f"last tenth {mean(touches[:, -tenth:]):.2f}")
+        ret = m["return"]
+        print(f"return per episode: first tenth of training {mean(ret[:, :tenth]):.4g} -> "
+              f"last tenth {mean(ret[:, -tenth:]):.4g}")
+        if np.nansum(touches) > 0:  # envs with targets (the walker has none)
+            print(f"touches per episode: first tenth of training {mean(touches[:, :tenth]):.2f} -> "
+                  f"last tenth {mean(touches[:, -tenth:]):.2f}")
         if "goal_reachable_frac" in m:
             frac, comp = m["goal_reachable_frac"], m["competence"]
             print(f"goals within reach: first tenth {mean(frac[:, :tenth]):.2f} -> last tenth "

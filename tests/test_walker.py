@@ -3,7 +3,6 @@
 Compiles: one vmapped reset/step pair per env (B envs each) and one tiny training program per env. An MJX step
 of this model takes ~10 s to compile on CPU, so every test of an env shares its fixture's pair."""
 
-import math
 
 import jax
 import jax.numpy as jnp
