@@ -4,19 +4,7 @@
 # train/scaling at 1..256 learners (peak memory per row), the walker's env vs bare MJX, fixes at 1 learner, the
 # train row at 1 learner under XLA command buffers for while loops and conditionals (a latency experiment), and
 # the SAGG sampler's share at 512 learners.
-BUDGET=${BUDGET:-570}
-T0=$(date +%s)
-source scripts/gpu_env.sh
-export PYTHONUNBUFFERED=1
-mkdir -p $OUT/bench
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/bench/gpu.txt 2>&1
-left() { echo $((T0 + BUDGET - $(date +%s))); }
-step() {  # step CAP ARGS...: python -m bench ARGS with timeout min(CAP, time left)
-  local cap=$1; shift; local l=$(left); [ $l -lt 30 ] && { echo "skipped (no time): $*" | tee -a $OUT/bench/log.txt; return; }
-  [ $cap -gt $l ] && cap=$l
-  echo "== $(date +%T) bench $* (cap ${cap}s) XLA_FLAGS=${XLA_FLAGS}" | tee -a $OUT/bench/log.txt
-  timeout $cap python -m bench --out $OUT/bench "$@" 2>&1 | grep -v -e "Failed to import warp" -e "Failed to import mujoco_warp" | tee -a $OUT/bench/log.txt
-}
+source scripts/gpu_bench_lib.sh
 step 200 --only train,scaling --learners ${FILL_LEARNERS:-1,8,64,256}
 step 90 --only walker
 step 100 --only fixes --learners 1
