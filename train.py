@@ -4,6 +4,7 @@
     python train.py                                   # the paper's agent, a CPU-sized budget
     python train.py --preset mlagents --steps 6e6 --seeds 5 --onset 4e5
     python train.py --sweep critical_period --seeds 20
+    python train.py --sweep fidelity --seeds 20          # FIDELITY.md's hypotheses + the fine onset map (GPU)
     python train.py --env goal_reacher --goals sagg      # goal-conditioned arm, SAGG-RIAC goals
     python train.py --sweep sagg_reacher --seeds 10      # SAGG vs uniform vs fixed targets vs McSAGG
     python train.py --env walker --preset brax           # the quadruped walks on joint targets
@@ -47,8 +48,10 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     g = p.add_argument_group("what to train")
     g.add_argument("--env", default="sequential_reacher", help=f"env name; one of: {', '.join(envs.names())}")
-    g.add_argument("--env-preset", default="paper", help="env preset: 'paper' (the paper's text) or 'unity' "
-                   "(the original code's values)")
+    g.add_argument("--env-preset", default="paper", help="env preset: 'paper' (the paper's text in the "
+                   "original's units: ISI 250 frames = 4167 physics steps), 'unity' (the public code: ISI 833, "
+                   "constant hand observation) or 'realtime' (ISI 250 physics steps, sra's values before "
+                   "2026-12-15)")
     g.add_argument("--env-set", action="append", default=[], metavar="FIELD=VALUE",
                    help="override an env config field, e.g. --env-set isi=42 --env-set sequence=0,1,2,3 "
                         "(repeatable)")
@@ -82,6 +85,10 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--entropy", type=float, default=5e-3, help="entropy coefficient beta (paper: 0 or 5e-3)")
     g.add_argument("--entropies", default=None, help="sweeps: comma list of entropy coefficients")
     g.add_argument("--penalty", type=float, default=1e-3, help="movement-penalty coefficient in lesson 2")
+    g.add_argument("--onset-gating", action="store_true", help="the onset as ML-Agents 0.17 applied it: the "
+                   "lesson changes only after 100 finished episodes, and each env takes the penalty at its next "
+                   "episode start")
+    g.add_argument("--groups", default=None, help="--sweep fidelity: comma list of its groups (default all)")
     g.add_argument("--lr", type=float, default=None, help="initial learning rate (default 3e-4)")
     g = p.add_argument_group("output")
     g.add_argument("--out", default=None, help="run directory (default runs/<name>-<timestamp>)")

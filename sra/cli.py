@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime
+import inspect
 import os
 from typing import Callable, List, Optional
 
@@ -112,7 +113,8 @@ def main(args, parse_value: Callable) -> int:
     config, base = _config_from_args(args, parse_value, study.DEFAULTS["preset"] if study else "cpu",
                                      study.DEFAULTS.get("config") if study else None)
     base = base.replace(entropy=np.float32(args.entropy), penalty=np.float32(args.penalty),
-                        onset=np.float32(args.onset))
+                        onset=np.float32(args.onset),
+                        onset_gating=np.float32(1.0 if getattr(args, "onset_gating", False) else 0.0))
     if args.lr is not None:
         base = base.replace(learning_rate=np.float32(args.lr))
 
@@ -120,7 +122,13 @@ def main(args, parse_value: Callable) -> int:
     if study is not None:
         seeds = parse_seeds(args.seeds if args.seeds is not None else study.DEFAULTS["seeds"])
         if hasattr(study, "learners"):  # a study with its own conditions
-            learners = study.learners(base, seeds)
+            kwargs = {}
+            params = inspect.signature(study.learners).parameters
+            if "config" in params:
+                kwargs["config"] = config
+            if "groups" in params and getattr(args, "groups", None):
+                kwargs["groups"] = [g.strip() for g in args.groups.split(",") if g.strip()]
+            learners = study.learners(base, seeds, **kwargs)
         else:
             onsets = (parse_float_list(args.onsets, "--onsets", integer=True) if args.onsets
                       else list(study.DEFAULTS["onsets"]))
@@ -177,6 +185,12 @@ def _describe(config: Config, learners: sweep.Learners, run_dir: str) -> None:
 
 
 def _finish(result: sweep.Result, analyse: Optional[Callable] = None) -> int:
+    if result.interrupted:
+        saved = (f"checkpoint and metrics of update {result.updates_done} saved in {result.run_dir}; continue "
+                 f"with: python train.py --resume {result.run_dir}") if result.run_dir else "nothing was saved"
+        print(f"stopped by {result.interrupted} after update {result.updates_done} of "
+              f"{result.config.num_updates}: {saved}")
+        return 130
     m = result.metrics
     steps = int(m["learner_steps"][0, -1]) if m else 0
     decisions = steps * result.learners.size

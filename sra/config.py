@@ -196,6 +196,12 @@ class Hyper:
     """Learner step at which lesson 2 (the movement penalty) starts."""
     penalty: jax.Array = 0.001
     """Movement-penalty coefficient in lesson 2."""
+    onset_gating: jax.Array = 0.0
+    """1: the onset as ML-Agents 0.17 applied its curriculum (`measure: progress`, `min_lesson_length`): lesson 2
+    starts only once `min_lesson_length` episodes have finished, and each env picks the penalty up at its next
+    episode start (sra.loop). 0: every env from the exact learner step `onset` on."""
+    min_lesson_length: jax.Array = 100.0
+    """Finished episodes (of all the learner's envs) before a lesson can change [code: Reacher.yaml 100]."""
     # Goal sampler (Config.goals != 'none'); sra.goals.SaggParams.
     goal_sampler: jax.Array = 0.0
     """goals='switch' only: which sampler this learner uses, an index into SWITCH_SAMPLERS (0 sagg, 1 uniform,
@@ -223,6 +229,10 @@ class Hyper:
     mat_rate_elbow: jax.Array = 1.0
     mat_r_min: jax.Array = 0.0
     """Smallest command range of any joint (fraction of the full range)."""
+    env: Dict[str, jax.Array] = struct.field(default_factory=dict)
+    """This learner's values of the env's traced fields (e.g. the reacher's `TRACED_PARAMS`: isi, hand_obs, ...),
+    encoded as numbers by the env's `encode_params`; empty = the static env config's values. All learners of a
+    program carry the same keys (`sra.sweep` fills the rest from the static config)."""
 
     @classmethod
     def create(cls, **kwargs) -> "Hyper":
@@ -230,12 +240,20 @@ class Hyper:
         unknown = sorted(set(kwargs) - names)
         if unknown:
             raise ValueError(f"unknown Hyper field(s) {unknown}; valid: {sorted(names)}")
-        values = {f.name: f.default for f in dataclasses.fields(cls)}
+        env = {k: jnp.asarray(v, jnp.float32) for k, v in dict(kwargs.pop("env", None) or {}).items()}
+        values = {f.name: f.default for f in dataclasses.fields(cls) if f.name != "env"}
         values.update(kwargs)
-        return cls(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
+        return cls(env=env, **{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
 
     def to_json(self) -> Dict[str, Any]:
-        return {f.name: jax.device_get(getattr(self, f.name)).tolist() for f in dataclasses.fields(self)}
+        out = {name: jax.device_get(getattr(self, name)).tolist() for name in scalar_fields()}
+        out["env"] = {k: jax.device_get(v).tolist() for k, v in self.env.items()}
+        return out
+
+
+def scalar_fields() -> Tuple[str, ...]:
+    """Hyper's float fields (every field but the `env` dict)."""
+    return tuple(f.name for f in dataclasses.fields(Hyper) if f.name != "env")
 
 
 def stack(hypers) -> Hyper:

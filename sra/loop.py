@@ -99,6 +99,7 @@ class TrainState:
     update: jax.Array         # int32 scalar: updates done
     goals: Any = None         # the goal sampler's state (a tuple over SWITCH_SAMPLERS with goals='switch')
     maturation: Any = None    # sra.goals.MaturationState with config.maturation
+    episodes: Any = None      # int32 scalar: episodes finished (the ML-Agents onset gating counts them)
 
 
 class Trainer(NamedTuple):
@@ -136,6 +137,15 @@ def check_hyper(config: Config, hyper: Hyper) -> None:
     naming the value, before anything is compiled."""
     h = jax.device_get(hyper)
     a = lambda x: np.asarray(x, np.float64)  # noqa: E731
+    if h.env:
+        traced = tuple(getattr(cached_trainer(config).env, "traced_params", ()))
+        unknown = sorted(set(h.env) - set(traced))
+        if unknown:
+            raise ValueError(f"Hyper.env sets {unknown}, which env {config.env!r} cannot vary per learner; "
+                             f"valid: {', '.join(traced) or 'none'}")
+    if np.any(a(h.min_lesson_length) < 0) or np.any(~np.isin(a(h.onset_gating), (0.0, 1.0))):
+        raise ValueError(f"Hyper.onset_gating must be 0 or 1 and min_lesson_length >= 0; got "
+                         f"{np.unique(a(h.onset_gating)).tolist()}, {np.unique(a(h.min_lesson_length)).tolist()}")
     if config.goals != "none":
         G.SaggParams(a(h.goal_p_mode1), a(h.goal_p_mode2), a(h.goal_p_mode3), a(h.goal_sigma))
     if config.goals == "switch":
@@ -189,11 +199,31 @@ def make_train(config: Config) -> Trainer:
     def goal_stats(goal_state):
         return samplers[0].stats(goal_state[0] if config.goals == "switch" else goal_state)
 
+    def penalty_coefs(env_state: State, steps, episodes, hyper: Hyper) -> jax.Array:
+        """[num_envs] movement-penalty coefficients for the next decision (the curriculum's lesson 2).
+
+        hyper.onset_gating = 0: every env has `hyper.penalty` from learner step `hyper.onset` on. 1: as
+        ML-Agents 0.17 applied its curriculum: the lesson changes only once `hyper.min_lesson_length` episodes
+        have finished (and the onset is reached), and each env reads the new value at its next episode start
+        (`OnEpisodeBegin` -> `SetResetParameters`). ML-Agents 0.17 forced that start at once (its trainer
+        controller resets every env on a lesson change); with all envs' episodes aligned, as here, the two
+        coincide whenever the change falls on an episode boundary (every onset that is a multiple of
+        num_envs x episode length, e.g. all the paper's)."""
+        on = steps >= hyper.onset
+        gated = hyper.onset_gating > 0.5
+        on = on & (~gated | (episodes >= hyper.min_lesson_length))
+        target = jnp.where(on, hyper.penalty, 0.0).astype(jnp.float32)
+        target = jnp.full((num_envs,), target, jnp.float32)
+        starting = env_state.info["episode"]["length"] == 0  # EpisodeStats: no decision taken in this episode
+        return jnp.where(gated & ~starting, env_state.info["penalty_coef"], target)
+
     def init(hyper: Hyper, key: jax.Array) -> TrainState:
         k_net, k_env, k_run = jax.random.split(key, 3)
         learner = ppo.init_learner(nets, k_net, obs_size)
         env_state = batched.reset(jax.random.split(k_env, num_envs))
-        state = TrainState(learner, env_state, k_run, jnp.int32(0), jnp.int32(0))
+        if hyper.env:  # this learner's values of the env's traced fields (AutoReset keeps them)
+            env_state = jax.vmap(env.with_params, in_axes=(0, None))(env_state, hyper.env)
+        state = TrainState(learner, env_state, k_run, jnp.int32(0), jnp.int32(0), episodes=jnp.int32(0))
         if goal_mode:
             k_run, k_goal = jax.random.split(k_run)
             goal_state = init_goals()
@@ -201,12 +231,12 @@ def make_train(config: Config) -> Trainer:
             first = sample_goals(k_goal, goal_state, num_envs, hyper)
             env_state = batched.after_reset(env_state.replace(info=dict(env_state.info, goal_pending=first)))
             mat = G.maturation_init(maturation_params(hyper), config.maturation_window) if maturation else None
-            state = TrainState(learner, env_state, k_run, jnp.int32(0), jnp.int32(0), goal_state, mat)
+            state = TrainState(learner, env_state, k_run, jnp.int32(0), jnp.int32(0), goal_state, mat, jnp.int32(0))
         # No weak-typed leaves (brax's normaliser has one): a restored checkpoint then has exactly the
         # types of a fresh state and reuses the compiled program.
         return jax.tree.map(lambda x: jnp.asarray(x).astype(jnp.asarray(x).dtype), state)
 
-    def rollout(learner: ppo.Learner, env_state: State, key, steps, hyper: Hyper, update, goal_state=None,
+    def rollout(learner: ppo.Learner, env_state: State, key, steps, episodes, hyper: Hyper, update, goal_state=None,
                 mat=None):
         pending = ranges = None
         if goal_mode:
@@ -216,11 +246,10 @@ def make_train(config: Config) -> Trainer:
             ranges = jnp.broadcast_to(joint_range(mat, hyper), (num_envs, 2))
 
         def step(carry, xs):
-            env_state, key, steps = carry
+            env_state, key, steps, episodes = carry
             i, pending_t = xs
             key, k_act = jax.random.split(key)
-            coef = jnp.where(steps >= hyper.onset, hyper.penalty, 0.0)
-            written = {"penalty_coef": jnp.full((num_envs,), coef, jnp.float32)}
+            written = {"penalty_coef": penalty_coefs(env_state, steps, episodes, hyper)}
             if goal_mode:
                 written["goal_pending"] = pending_t
             if maturation:
@@ -248,10 +277,13 @@ def make_train(config: Config) -> Trainer:
                                               ppo.normalize(nets, learner, nxt.info["final_obs"]))
             if goal_mode:
                 out["attempt"] = {k: nxt.metrics[k] for k in ("goal", "competence", "attempt_done", "reachable")}
-            return (nxt, key, steps + num_envs), out
+            out["penalty_coef"] = written["penalty_coef"]
+            episodes = episodes + nxt.done.sum().astype(jnp.int32)
+            return (nxt, key, steps + num_envs, episodes), out
 
         xs = (jnp.arange(horizon, dtype=jnp.int32), pending)
-        (env_state, key, steps), traj = jax.lax.scan(step, (env_state, key, steps), xs, length=horizon)
+        (env_state, key, steps, episodes), traj = jax.lax.scan(step, (env_state, key, steps, episodes), xs,
+                                                               length=horizon)
         if config.values_after_rollout:  # [T, B] each, one batched pass per critic input
             traj["value"] = ppo.value(nets, learner.params, ppo.normalize(nets, learner, traj["obs"]))
             traj["next_value"] = ppo.value(nets, learner.params, ppo.normalize(nets, learner, traj.pop("final_obs")))
@@ -259,7 +291,7 @@ def make_train(config: Config) -> Trainer:
             traj["pending"] = pending
         if maturation:
             traj["ranges"] = ranges[0]
-        return env_state, key, steps, traj
+        return env_state, key, steps, episodes, traj
 
     def learn_goals(state: TrainState, traj, hyper: Hyper):
         """Feed the rollout's finished attempts to the sampler (and the clock); returns (goals, maturation,
@@ -295,8 +327,8 @@ def make_train(config: Config) -> Trainer:
     def one_update(state: TrainState, hyper: Hyper, update):
         learner = state.learner
         key, k_roll, k_upd = jax.random.split(state.key, 3)
-        env_state, _, steps, traj = rollout(learner, state.env_state, k_roll, state.learner_steps, hyper, update,
-                                            state.goals, state.maturation)
+        env_state, _, steps, episodes, traj = rollout(learner, state.env_state, k_roll, state.learner_steps,
+                                                      state.episodes, hyper, update, state.goals, state.maturation)
         if config.normalize_observations:
             learner = learner.replace(normalizer=running_statistics.update(
                 learner.normalizer, traj["obs"].reshape(-1, obs_size)))
@@ -308,10 +340,10 @@ def make_train(config: Config) -> Trainer:
         learner, stats = ppo.update(nets, learner, batch, hyper, state.learner_steps, k_upd)
         metrics = _summarize(traj, stats, steps, hyper)
         if not goal_mode:
-            return TrainState(learner, env_state, key, steps, state.update + 1), metrics
+            return TrainState(learner, env_state, key, steps, state.update + 1, episodes=episodes), metrics
         goal_state, mat, goal_metrics = learn_goals(state, traj, hyper)
         metrics.update(goal_metrics)
-        return TrainState(learner, env_state, key, steps, state.update + 1, goal_state, mat), metrics
+        return TrainState(learner, env_state, key, steps, state.update + 1, goal_state, mat, episodes), metrics
 
     def run_chunk(state: TrainState, hyper: Hyper, num_updates: int, update0):
         """`num_updates` (static) updates from update `update0`: an int32 scalar equal to `state.update`, passed
@@ -366,7 +398,10 @@ def _summarize(traj, stats, steps, hyper: Hyper) -> Dict[str, jax.Array]:
     out = {name: jnp.where(episodes > 0, per_episode(m[src]), jnp.nan) for name, src in EPISODE_METRICS.items()}
     touches = (m["ep_touches"] * done).sum()
     out["response_time"] = jnp.where(touches > 0, (m["ep_response_time_sum"] * done).sum() / touches, jnp.nan)
-    lesson = (steps >= hyper.onset).astype(jnp.float32)
+    # Lesson 2's share of the envs: with the ML-Agents gating, those whose last decision carried the penalty.
+    gated_share = (traj["penalty_coef"][-1] > 0).mean()
+    lesson = jnp.where((hyper.onset_gating > 0.5) & (hyper.penalty > 0), gated_share,
+                       (steps >= hyper.onset).astype(jnp.float32))
     loss_ok = jnp.isfinite(stats["policy_loss"]) & jnp.isfinite(stats["value_loss"])
     out.update(
         episodes=episodes,

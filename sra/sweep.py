@@ -23,6 +23,8 @@ import functools
 import itertools
 import math
 import os
+import signal
+import threading
 import time
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -32,7 +34,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from sra import checkpoint as ckpt
-from sra.config import Config, Hyper
+from sra.config import Config, Hyper, scalar_fields
 from sra.logging import MetricsLog, Progress
 from sra.loop import cached_trainer, check_hyper
 
@@ -59,9 +61,12 @@ class Learners:
 
     def table(self) -> Dict[str, np.ndarray]:
         h = jax.device_get(self.hyper)
-        return {"condition": self.condition.astype(np.int32), "seed": self.seed.astype(np.int32),
-                "onset": np.asarray(h.onset, np.float64), "entropy": np.asarray(h.entropy, np.float64),
-                "penalty": np.asarray(h.penalty, np.float64)}
+        out = {"condition": self.condition.astype(np.int32), "seed": self.seed.astype(np.int32),
+               "onset": np.asarray(h.onset, np.float64), "entropy": np.asarray(h.entropy, np.float64),
+               "penalty": np.asarray(h.penalty, np.float64)}
+        out.update({f"env_{k}": np.broadcast_to(np.asarray(v, np.float64), (self.size,)).copy()
+                    for k, v in h.env.items()})
+        return out
 
     def to_json(self) -> Dict[str, Any]:
         return {"conditions": self.conditions, "condition": self.condition.tolist(), "seed": self.seed.tolist(),
@@ -70,14 +75,16 @@ class Learners:
     @classmethod
     def from_json(cls, data: Dict[str, Any]) -> "Learners":
         n = len(data["seed"])
-        values = {k: jnp.asarray(v, jnp.float32) for k, v in data["hyper"].items()}
+        hyper = dict(data["hyper"])
+        env = {k: jnp.asarray(v, jnp.float32) for k, v in dict(hyper.pop("env", None) or {}).items()}
+        values = {k: jnp.asarray(v, jnp.float32) for k, v in hyper.items()}
         # Runs written before a Hyper field existed get its default for every learner.
         default = Hyper.create()
-        for f in dataclasses.fields(Hyper):
-            if f.name not in values:
-                values[f.name] = jnp.full((n,), getattr(default, f.name), jnp.float32)
+        for name in scalar_fields():
+            if name not in values:
+                values[name] = jnp.full((n,), getattr(default, name), jnp.float32)
         return cls(data["conditions"], np.asarray(data["condition"], np.int32), np.asarray(data["seed"], np.int64),
-                   Hyper(**values))
+                   Hyper(env=env, **values))
 
 
 def _fmt_steps(x: float) -> str:
@@ -96,17 +103,39 @@ def condition_name(values: Dict[str, Any]) -> str:
             parts.append(f"onset {_fmt_steps(v)}")
         elif k == "entropy":
             parts.append(f"beta={v:g}")
+        elif k == "env" and isinstance(v, dict):
+            parts.extend(f"{f}={x:g}" if isinstance(x, (int, float)) and not isinstance(x, bool) else f"{f}={x}"
+                         for f, x in v.items())
+        elif k == "env_preset":
+            parts.append(f"env {v}")
         else:
             parts.append(f"{k}={v:g}")
     return ", ".join(parts) or "default"
 
 
+ENV_AXIS = "env."
+"""Grid axes named `env.<field>` vary a traced env field (values as `encode_params` gives them)."""
+
+
+def _set(base: Hyper, values: Dict[str, float]) -> Hyper:
+    """`base` with Hyper fields and `env.<field>` entries of `values` replaced."""
+    env = dict(base.env)
+    plain = {}
+    for k, v in values.items():
+        if k.startswith(ENV_AXIS):
+            env[k[len(ENV_AXIS):]] = jnp.float32(v)
+        else:
+            plain[k] = jnp.float32(v)
+    return base.replace(env=env, **plain)
+
+
 def grid(base: Hyper, seeds: Sequence[int], **axes: Sequence[float]) -> Learners:
     """All combinations of `axes` (Hyper field -> values) × `seeds`, condition-major."""
-    names = {f.name for f in dataclasses.fields(Hyper)}
-    unknown = sorted(set(axes) - names)
+    names = set(scalar_fields())
+    unknown = sorted(k for k in set(axes) - names if not k.startswith(ENV_AXIS))
     if unknown:
-        raise ValueError(f"unknown Hyper field(s) {unknown} in the sweep grid; valid: {sorted(names)}")
+        raise ValueError(f"unknown Hyper field(s) {unknown} in the sweep grid; valid: {sorted(names)} or "
+                         f"'{ENV_AXIS}<field>' for a traced env field")
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("a sweep needs at least one seed")
@@ -119,7 +148,7 @@ def grid(base: Hyper, seeds: Sequence[int], **axes: Sequence[float]) -> Learners
         values = {k: float(v) for k, v in zip(keys, combo)}
         conditions.append({"name": condition_name(values), **values})
         for s in seeds:
-            hypers.append(base.replace(**{k: jnp.float32(v) for k, v in values.items()}))
+            hypers.append(_set(base, values))
             cond_idx.append(ci)
             seed_col.append(s)
     stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *hypers)
@@ -130,19 +159,69 @@ def single(hyper: Hyper, seed: int) -> Learners:
     return grid(hyper, [seed])
 
 
-def from_conditions(base: Hyper, seeds: Sequence[int], conditions: Sequence[Dict[str, Any]]) -> Learners:
+def from_conditions(base: Hyper, seeds: Sequence[int], conditions: Sequence[Dict[str, Any]],
+                    config: Optional[Config] = None) -> Learners:
     """Conditions that are not a product of axes: each a dict with a `name` and the Hyper fields it sets,
-    × seeds, condition-major."""
+    × seeds (or the condition's own `seeds`), condition-major. A `group` key is kept as a label (a study's
+    hypothesis), not a Hyper field.
+
+    A condition may also set traced env fields: `env_preset` (the traced fields of that env preset) and/or
+    `env` ({field: value}, config values such as 'constant' allowed); that needs `config` (the program's static
+    config: its env encodes the values, and fills the fields a condition leaves out, so every learner carries
+    the same keys). A preset whose static fields differ from the program's is an error naming them."""
+    env_values = [_condition_env(config, c) for c in conditions]
+    keys = sorted(set().union(*env_values)) if env_values else []
+    if keys:
+        defaults = env_defaults(config)
+        base = base.replace(env={**{k: jnp.float32(defaults[k]) for k in keys},
+                                 **{k: v for k, v in base.env.items()}})
     parts = []
-    for c in conditions:
-        values = {k: v for k, v in c.items() if k != "name"}
-        part = grid(base.replace(**{k: jnp.float32(v) for k, v in values.items()}) if values else base, seeds)
-        part.conditions[0] = {"name": c.get("name") or condition_name(values), **values}
+    for c, env in zip(conditions, env_values):
+        values = {k: v for k, v in c.items() if k not in ("name", "env", "env_preset", "seeds", "group")}
+        values.update({ENV_AXIS + k: v for k, v in env.items()})
+        part = grid(_set(base, values) if values else base, c.get("seeds", seeds))
+        record = {k: v for k, v in c.items() if k not in ("name", "seeds")}
+        part.conditions[0] = {"name": c.get("name") or condition_name(record), **record}
         parts.append(part)
     return Learners([p.conditions[0] for p in parts],
                     np.concatenate([np.full(p.size, i, np.int32) for i, p in enumerate(parts)]),
                     np.concatenate([p.seed for p in parts]),
                     jax.tree.map(lambda *xs: jnp.concatenate(xs), *[p.hyper for p in parts]))
+
+
+def env_defaults(config: Config) -> Dict[str, float]:
+    """The static env config's values of the env's traced fields, encoded ({} for an env without any)."""
+    if config is None:
+        raise ValueError("conditions that set env fields need the program's Config (from_conditions(..., config=))")
+    env = cached_trainer(config).env
+    return {k: float(v) for k, v in getattr(env, "default_params", dict)().items()}
+
+
+def _condition_env(config: Optional[Config], condition: Dict[str, Any]) -> Dict[str, float]:
+    """The traced env values a condition sets (`env_preset`, then `env`), encoded."""
+    preset_name, fields = condition.get("env_preset"), dict(condition.get("env") or {})
+    if preset_name is None and not fields:
+        return {}
+    if config is None:
+        raise ValueError(f"condition {condition.get('name')!r} sets env fields: from_conditions needs config=")
+    from sra import envs
+    env = cached_trainer(config).env
+    traced = tuple(getattr(env, "traced_params", ()))
+    if not traced:
+        raise ValueError(f"env {config.env!r} has no fields that can vary per learner; condition "
+                         f"{condition.get('name')!r} sets {sorted(fields) or preset_name}")
+    values = {}
+    if preset_name is not None:
+        mine = envs.make_config(config.env, config.env_preset, **config.env_kwargs())
+        theirs = envs.make_config(config.env, preset_name, **config.env_kwargs())
+        static = [f.name for f in dataclasses.fields(mine) if f.name not in traced
+                  and getattr(mine, f.name) != getattr(theirs, f.name)]
+        if static:
+            raise ValueError(f"env preset {preset_name!r} of condition {condition.get('name')!r} differs from the "
+                             f"program's static env in {', '.join(static)}, which cannot vary per learner")
+        values.update({k: getattr(theirs, k) for k in traced})
+    values.update(fields)
+    return env.encode_params(values)
 
 
 # ---------------------------------------------------------------------------------------------- execution
@@ -203,6 +282,8 @@ class Result:
     config: Config
     wall_seconds: float
     compile_seconds: float
+    interrupted: Optional[str] = None  # the signal's name when SIGINT/SIGTERM stopped the run after a chunk
+    updates_done: int = 0
 
 
 def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, resume: bool = False,
@@ -265,6 +346,13 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
     last_saved = done
     bar = Progress(total, done, config.buffer_size * learners.size, mode=progress)
     collected: List[Dict[str, np.ndarray]] = []
+    # SIGINT / SIGTERM (Ctrl-C, `timeout`, a cluster's pre-emption) finish the chunk in flight, checkpoint it
+    # and return: the run then continues with --resume exactly as if it had never stopped.
+    received: List[int] = []
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            handlers[sig] = signal.signal(sig, lambda signum, frame: received.append(signum))
     try:
         while done < total:
             # Chunks start at multiples of updates_per_chunk, so a resumed run replays the same schedule.
@@ -288,13 +376,15 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
                 means = log.condition_means(metrics, "return")
                 summary = _progress_summary(means)
             bar.update(n, done, summary)
-            stop = stop_after_updates is not None and done >= stop_after_updates
+            stop = (stop_after_updates is not None and done >= stop_after_updates) or bool(received)
             if saver is not None and (done == total or stop or (every and done - last_saved >= every)):
                 saver.save(done, state)
                 last_saved = done
             if stop:
                 break
     finally:
+        for sig, old in handlers.items():
+            signal.signal(sig, old)
         bar.close()
         if saver is not None:
             saver.close()
@@ -302,7 +392,8 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
     wall = time.time() - t0
     arrays = log.arrays() if log is not None else {
         k: np.concatenate([c[k] for c in collected], axis=1) for k in (collected[0] if collected else {})}
-    return Result(run_dir, arrays, state, learners, config, wall, compile_s)
+    interrupted = signal.Signals(received[0]).name if received and done < total else None
+    return Result(run_dir, arrays, state, learners, config, wall, compile_s, interrupted, done)
 
 
 def _progress_summary(means: Dict[str, float]) -> str:

@@ -2,6 +2,6 @@
 product grid of Hyper axes) or `learners(base, seeds)` (its own conditions); optionally `on_chunk(config, learners,
 run_dir)` (a hook run after every chunk) and `analyse(run_dir)` (its report)."""
 
-from sweeps import critical_period, sagg_reacher, sagg_walker
+from sweeps import critical_period, fidelity, sagg_reacher, sagg_walker
 
-SWEEPS = {m.NAME: m for m in (critical_period, sagg_reacher, sagg_walker)}
+SWEEPS = {m.NAME: m for m in (critical_period, fidelity, sagg_reacher, sagg_walker)}

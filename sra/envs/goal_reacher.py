@@ -99,6 +99,11 @@ class GoalReacher(SequentialReacher):
     """The sequential reacher's arm reaching continuous goals (brax `Env` interface, MJX physics)."""
 
     goal_conditioned = True
+    traced_params = ()
+    """No field varies per learner here (the sequential task's `info['params']` does not exist)."""
+    carry_over = None
+    """Nothing carries over an episode reset: every episode starts at its own goal."""
+    with_params = None
     action_joints = (0, 0, 1, 1)
     """Joint pair (0 shoulder, 1 elbow) that each action dimension drives: the maturation wrapper's grouping."""
 

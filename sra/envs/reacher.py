@@ -18,11 +18,17 @@ Observation (37 float32 values, fixed once; checkpoints depend on the order):
     10-12   upper-arm linear velocity of the centre of mass, world
     13-25   the same 13 values for the forearm
     26-28   goal: active target position (during the ISI the last touched target stays here)
-    29-31   hand position
+    29-31   hand position (`hand_obs` 'true'); with 'constant' the hand's fixed offset in the forearm's frame,
+            the original code's `hand.transform.localPosition` (a bug)
     32-35   one-hot of the *next* target (the one after the current)
     36      1.0 while the ISI runs (a target was just touched), else 0.0
 
 No env-side normalisation: the learner normalises.
+
+Fields a study varies per learner (`TRACED_PARAMS`: the ISI, how the penalty is charged, ISI carry-over, the hand
+observation, torque scale, swing-rate cap) are read from `state.info["params"]`, which `reset` fills from the static
+config and the training loop may overwrite per learner (`with_params`); `AutoReset` keeps them and calls
+`carry_over(prev, fresh)`, which lets an ISI in progress run on into the next episode as the original did.
 
 The movement-penalty coefficient is `state.info["penalty_coef"]`, a float per env that the training loop may
 overwrite inside jit (the curriculum switches it on at the onset); `reset` sets it to `config.move_penalty`.
@@ -73,9 +79,12 @@ class ReacherConfig:
     """Physics time step in seconds [code: Unity fixed timestep]."""
     episode_length: int = 1000
     """Decisions per episode, then truncation (not termination) [paper: 4000 physics steps]."""
-    isi: int = 250
-    """Inter-stimulus interval in physics steps; lasts ceil(isi / substeps) decisions [paper: 250;
-    code: 50 rendered frames ~ 42 physics steps]."""
+    isi: int = 4167
+    """Inter-stimulus interval in physics steps; lasts ceil(isi / substeps) decisions. The original counts it in
+    rendered frames (`Time.frameCount`), and under mlagents-learn (time_scale 20, capture_frame_rate 60) one frame
+    advances 1/3 s = 16.7 physics steps of 0.02 s (`FRAME_PHYSICS_STEPS`): the paper's "250 time steps" read as
+    frames is 4167 physics steps (1042 decisions, longer than an episode) [paper + FIDELITY.md]; the code's 50
+    frames are 833 [code]; 250 read as physics steps (sra before 2026-12-15) is the `realtime` preset."""
     touch_radius: float = 3.5
     """Touch when the hand centre is within this distance of the active target's centre
     [code: target radius 2.5 + hand radius 1.0]."""
@@ -85,10 +94,20 @@ class ReacherConfig:
     """Touch reward never falls below this [paper]."""
     move_penalty: float = 0.001
     """Lesson-2 movement-penalty coefficient; `reset` puts it in info['penalty_coef'] [paper and code]."""
-    move_penalty_per: str = "decision"
-    """'decision': coefficient x the decision's hand displacement (the paper's "in each time step", summed
-    over the decision's physics steps); 'physics_step': the code's, which charges the last decision's
-    displacement at each of its physics steps (substeps x per decision)."""
+    move_penalty_per: str = "physics_step"
+    """'physics_step': the code's, which charges the last decision's displacement at each of its physics steps
+    (`UpdateGoalPosition` runs in every `OnActionReceived`, i.e. every physics step; substeps x per decision)
+    [code]; 'decision': coefficient x the decision's hand displacement once (one reading of the paper's "in
+    each time step")."""
+    isi_carry_over: bool = True
+    """The original's episode reset (`OnEpisodeBegin`) resets the arm and redraws the active and next targets
+    but not `justTouchedTarget` / `timeTargetTouched`: an ISI in progress runs on into the next episode (the
+    ISI flag stays up, no target can be touched, and when it ends the next target appears) [code]. With an
+    ISI as long as an episode this decides when targets appear. False: every episode starts with a target."""
+    hand_obs: str = "true"
+    """Observation 29-31: 'true' = the hand's world position (the paper's text); 'constant' = what the code
+    observed by mistake, `hand.transform.localPosition`, the hand's fixed offset in the forearm's frame
+    [code]."""
     angular_drag: float = 0.05
     """Unity angular drag of each segment, approximated as joint damping = drag x segment inertia [code]."""
     max_angular_velocity: float = 7.0
@@ -133,9 +152,13 @@ class ReacherConfig:
             raise ValueError(f"max_angular_velocity must be >= 0 (0 = no cap), got {self.max_angular_velocity!r}")
         if self.dt <= 0:
             raise ValueError(f"dt must be > 0, got {self.dt!r}")
-        if self.move_penalty_per not in ("decision", "physics_step"):
+        if self.move_penalty_per not in PENALTY_PER:
             raise ValueError(
-                f"move_penalty_per must be 'decision' or 'physics_step', got {self.move_penalty_per!r}")
+                f"move_penalty_per must be one of {', '.join(PENALTY_PER)}, got {self.move_penalty_per!r}")
+        if self.hand_obs not in HAND_OBS:
+            raise ValueError(f"hand_obs must be one of {', '.join(HAND_OBS)}, got {self.hand_obs!r}")
+        if self.torque_scale < 0:
+            raise ValueError(f"torque_scale must be >= 0, got {self.torque_scale!r}")
         if isinstance(self.sequence, str):
             if self.sequence != "random":
                 raise ValueError(
@@ -169,12 +192,83 @@ class ReacherConfig:
         return np.stack([r * np.sin(t), r * np.cos(t), np.full_like(t, self.target_height)], -1)
 
 
+FRAME_PHYSICS_STEPS = (20.0 / 60.0) / 0.02
+"""Physics steps per rendered frame under mlagents-learn: time_scale 20 / capture_frame_rate 60 = 1/3 s of game
+time per frame, at Unity's fixed timestep of 0.02 s: 16.67 (FIDELITY.md). 4.17 decisions."""
+PENALTY_PER = ("decision", "physics_step")
+HAND_OBS = ("true", "constant")
+
 PRESETS = {
     "paper": {},
-    "unity": {"isi": 42, "move_penalty_per": "physics_step"},
+    "unity": {"isi": 833, "hand_obs": "constant"},
+    "realtime": {"isi": 250, "move_penalty_per": "decision", "isi_carry_over": False},
 }
-"""`paper` (default): the paper's text wins where it and the code disagree. `unity`: the original code's
-values (ISI of 50 frames ~ 42 physics steps; the decision's displacement charged at every physics step)."""
+"""Env presets (shared/SPEC-sequential-reacher.md, shared/FIDELITY.md):
+- `paper` (default): the paper's text read in the original's units: ISI 250 frames = 4167 physics steps, the
+  movement penalty charged at every physics step, ISI carry-over on, the true hand position observed.
+- `unity`: the public code (rdekleijn/Sequential-Reacher e3b6cb8): ISI 50 frames = 833 physics steps, penalty
+  per physics step, carry-over on, the constant hand observation.
+- `realtime`: sra's `paper` values before 2026-12-15 (ISI 250 physics steps, penalty once per decision, no
+  carry-over), kept for comparison: ~13 touches per episode where the paper had ~1.
+Run directories written before the presets were renamed load with their old values (`LEGACY_PRESETS`)."""
+
+LEGACY_PRESETS = {
+    "paper": ("realtime", ()),
+    "unity": ("realtime", (("isi", 42), ("move_penalty_per", "physics_step"))),
+}
+"""What a run directory written before 2026-12-15 (no `env_values` in its config.json) meant by its env preset:
+(today's preset, overrides) giving the same values."""
+
+TRACED_PARAMS = ("isi", "move_penalty_per", "isi_carry_over", "hand_obs", "torque_scale", "max_angular_velocity")
+"""Fields a study may vary per learner inside one compiled program (`Hyper.env`): the env reads them from
+`info["params"]`, numbers (`encode_params`): isi in physics steps, move_penalty_per 0 decision / 1 physics step,
+isi_carry_over 0 / 1, hand_obs 0 true / 1 constant, torque_scale, max_angular_velocity (0 = no cap)."""
+
+
+def encode_params(values: dict) -> dict:
+    """{field: value} of `TRACED_PARAMS` (config values, strings allowed) -> {field: float}; ValueError names a
+    field that cannot be traced or a value that is not valid."""
+    out = {}
+    for name, value in values.items():
+        if name not in TRACED_PARAMS:
+            raise ValueError(f"env field {name!r} cannot vary per learner (it fixes the program's shapes); fields "
+                             f"that can: {', '.join(TRACED_PARAMS)}")
+        choices = {"move_penalty_per": PENALTY_PER, "hand_obs": HAND_OBS}.get(name)
+        if choices is not None and isinstance(value, str):
+            if value not in choices:
+                raise ValueError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
+            value = choices.index(value)
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"env field {name} needs a number, got {value!r}") from None
+        if not np.isfinite(value) or value < 0 or (choices is not None or name == "isi_carry_over") and value not in (0, 1):
+            raise ValueError(f"env field {name}={value!r} is out of range" + (
+                f" (valid: {', '.join(choices)} or 0/1)" if choices else " (valid: 0 or 1)" if name == "isi_carry_over"
+                else " (valid: >= 0)"))
+        out[name] = value
+    return out
+
+
+def decode_params(values: dict) -> dict:
+    """The inverse of `encode_params`, for reports: {field: config value}."""
+    out = {}
+    for name, value in values.items():
+        choices = {"move_penalty_per": PENALTY_PER, "hand_obs": HAND_OBS}.get(name)
+        if choices is not None:
+            out[name] = choices[int(round(float(value)))]
+        elif name == "isi_carry_over":
+            out[name] = bool(round(float(value)))
+        elif name == "isi":
+            out[name] = int(round(float(value)))
+        else:
+            out[name] = float(value)
+    return out
+
+
+def config_params(config: "ReacherConfig") -> dict:
+    """The traced fields' values of a static config, encoded."""
+    return encode_params({name: getattr(config, name) for name in TRACED_PARAMS})
 
 
 def _inertia_about_joint(model: mujoco.MjModel, body: int) -> float:
@@ -218,6 +312,9 @@ class SequentialReacher(Env):
         d = mujoco.MjData(m)
         mujoco.mj_forward(m, d)
         self._init_data = mjx.put_data(m, d)
+        # What `hand.transform.localPosition` read in the original: the hand's offset in the forearm's frame.
+        self._hand_local = jnp.asarray(m.site_pos[self._hand], dtype=jnp.float32)
+        self._params = {k: jnp.float32(v) for k, v in config_params(config).items()}
 
     # ------------------------------------------------------------------ brax Env interface
     @property
@@ -259,15 +356,52 @@ class SequentialReacher(Env):
             "penalty_coef": jnp.float32(self.config.move_penalty),
             "truncation": jnp.float32(0.0),
             "hand": hand,
+            "params": dict(self._params),
         }
         metrics = {k: jnp.float32(0.0) for k in STEP_METRICS}
         obs = self._obs(data, info)
         return State(data, obs, jnp.float32(0.0), jnp.float32(0.0), metrics, info)
 
+    # ------------------------------------------------------------------ traced params, carry-over
+    traced_params = TRACED_PARAMS
+
+    def default_params(self) -> dict:
+        """{field: float32} of `TRACED_PARAMS` from the static config (what `reset` puts in info['params'])."""
+        return dict(self._params)
+
+    def encode_params(self, values: dict) -> dict:
+        return encode_params(values)
+
+    def decode_params(self, values: dict) -> dict:
+        return decode_params(values)
+
+    def with_params(self, state: State, params: dict) -> State:
+        """`state` with info['params'] replaced (a subset of `TRACED_PARAMS` is merged into the current ones) and
+        its observation recomputed under them."""
+        unknown = sorted(set(params) - set(TRACED_PARAMS))
+        if unknown:
+            raise ValueError(f"unknown traced env field(s) {unknown}; valid: {', '.join(TRACED_PARAMS)}")
+        merged = dict(state.info["params"])
+        merged.update({k: jnp.asarray(v, jnp.float32) for k, v in params.items()})
+        info = dict(state.info, params=merged)
+        return state.replace(info=info, obs=self._obs(state.pipeline_state, info))
+
+    def carry_over(self, prev: State, fresh: State) -> State:
+        """`AutoReset`'s hook: the fresh episode `fresh` that replaces the finished `prev`. With
+        params['isi_carry_over'] an ISI in progress runs on (its decisions left and the ISI flag); the arm, the
+        clock and the freshly drawn active/next targets are the new episode's, as the original's
+        `OnEpisodeBegin` has them. The observation is recomputed under the kept params."""
+        carry = fresh.info["params"]["isi_carry_over"] > 0.5
+        isi_left = jnp.where(carry, prev.info["isi_left"], fresh.info["isi_left"]).astype(jnp.int32)
+        info = dict(fresh.info, isi_left=isi_left)
+        return fresh.replace(info=info, obs=self._obs(fresh.pipeline_state, info))
+
     def step(self, state: State, action: jax.Array) -> State:
         cfg = self.config
         info = state.info
-        data, hands, nonfinite = self._simulate(state.pipeline_state, action)
+        params = info["params"]
+        data, hands, nonfinite = self._simulate(state.pipeline_state, action, params["torque_scale"],
+                                                params["max_angular_velocity"])
         hand = hands[-1]
         in_isi = info["isi_left"] > 0
         goal = self._targets[info["active"]]
@@ -277,14 +411,15 @@ class SequentialReacher(Env):
         touch_reward = jnp.maximum(cfg.reward_floor, cfg.reward_decay ** n.astype(jnp.float32))
 
         displacement = jnp.linalg.norm(hand - info["hand"])
-        per = 1.0 if cfg.move_penalty_per == "decision" else float(cfg.substeps)
+        per = jnp.where(params["move_penalty_per"] > 0.5, jnp.float32(cfg.substeps), jnp.float32(1.0))
         penalty = info["penalty_coef"] * per * displacement
         reward = jnp.where(touched, touch_reward, 0.0) - penalty
 
         # Target bookkeeping: a touch starts the ISI; when the ISI ends the next target appears.
-        isi_left = jnp.where(touched, cfg.isi_decisions, jnp.maximum(info["isi_left"] - 1, 0))
+        isi_decisions = jnp.ceil(params["isi"] / cfg.substeps).astype(jnp.int32)
+        isi_left = jnp.where(touched, isi_decisions, jnp.maximum(info["isi_left"] - 1, 0))
         rng, key = jax.random.split(info["rng"])
-        appears = (in_isi & (isi_left == 0)) | (touched & (cfg.isi_decisions == 0))
+        appears = (in_isi & (isi_left == 0)) | (touched & (isi_decisions == 0))
         new_active, new_next, new_pos = self._advance(key, info["next"], info["seq_pos"])
         active = jnp.where(appears, new_active, info["active"])
         nxt = jnp.where(appears, new_next, info["next"])
@@ -321,12 +456,14 @@ class SequentialReacher(Env):
                              metrics=metrics, info=new_info)
 
     # ------------------------------------------------------------------ physics (shared with GoalReacher)
-    def _simulate(self, data: mjx.Data, action: jax.Array):
+    def _simulate(self, data: mjx.Data, action: jax.Array, torque_scale=None, max_angular_velocity=None):
         """One decision: `action` [4] clipped, scaled to world-frame body torques and held for `substeps`
         physics steps. Returns (data after the last step with kinematics recomputed, the hand after each
-        physics step [substeps, 3] (the last is the final hand), nonfinite flag [])."""
+        physics step [substeps, 3] (the last is the final hand), nonfinite flag []). torque_scale and
+        max_angular_velocity: traced values (the reacher's info['params']); None = the static config's."""
         cfg = self.config
-        action = jnp.clip(action, -cfg.action_clip, cfg.action_clip) * cfg.torque_scale
+        torque_scale = cfg.torque_scale if torque_scale is None else torque_scale
+        action = jnp.clip(action, -cfg.action_clip, cfg.action_clip) * torque_scale
         xfrc = jnp.zeros((self.mj_model.nbody, 6), jnp.float32)
         # Unity's (50 a0, 0, 50 a1) becomes MuJoCo's (50 a0, 50 a1, 0): Unity's y is up.
         xfrc = xfrc.at[self._upper, 3:5].set(action[:2]).at[self._fore, 3:5].set(action[2:])
@@ -334,7 +471,7 @@ class SequentialReacher(Env):
 
         def physics_step(d, _):
             d = mjx.step(self.mjx_model, d)
-            d = d.replace(qvel=self._clamp_swing_rate(d.qvel))
+            d = d.replace(qvel=self._clamp_swing_rate(d.qvel, max_angular_velocity))
             # mjx.step runs the forward pass before integrating: site_xpos is the state at this step's start.
             return d, d.site_xpos[self._hand]
 
@@ -371,15 +508,18 @@ class SequentialReacher(Env):
         pos = (pos + 1) % length
         return self._sequence[pos], self._sequence[(pos + 1) % length], pos
 
-    def _clamp_swing_rate(self, qvel: jax.Array) -> jax.Array:
-        """Caps each segment's swing rate |(qdot_x, qdot_y)| (orthogonal axes) at max_angular_velocity."""
-        cap = self.config.max_angular_velocity
-        if cap <= 0:
+    def _clamp_swing_rate(self, qvel: jax.Array, cap=None) -> jax.Array:
+        """Caps each segment's swing rate |(qdot_x, qdot_y)| (orthogonal axes) at max_angular_velocity (a traced
+        `cap` if given; 0 = no cap)."""
+        traced = cap is not None
+        cap = self.config.max_angular_velocity if cap is None else cap
+        if not traced and cap <= 0:
             return qvel
         pairs = qvel.reshape(2, 2)
         norm = jnp.linalg.norm(pairs, axis=-1, keepdims=True)
         scale = jnp.minimum(1.0, cap / jnp.maximum(norm, 1e-12))
-        return (pairs * scale).reshape(4)
+        capped = (pairs * scale).reshape(4)
+        return jnp.where(cap > 0, capped, qvel) if traced else capped
 
     def _body_velocities(self, data: mjx.Data):
         """World angular velocity and centre-of-mass linear velocity of both segments, from the joint axes
@@ -405,8 +545,11 @@ class SequentialReacher(Env):
     def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
         goal = self._targets[info["active"]]
         next_onehot = jax.nn.one_hot(info["next"], self.config.num_targets, dtype=jnp.float32)
+        hand = data.site_xpos[self._hand]
+        if "params" in info:  # hand_obs 'constant': the original's hand.transform.localPosition
+            hand = jnp.where(info["params"]["hand_obs"] > 0.5, self._hand_local, hand)
         obs = jnp.concatenate(self._arm_obs(data) + [
-            goal, data.site_xpos[self._hand], next_onehot,
+            goal, hand, next_onehot,
             (info["isi_left"] > 0).astype(jnp.float32)[None],
         ])
         return obs.astype(jnp.float32)

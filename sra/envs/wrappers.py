@@ -92,7 +92,7 @@ class Batched(Wrapper):
         return jax.vmap(self.env.step)(state, action)
 
 
-KEEP = ("penalty_coef", "truncation", "goal_pending", "joint_range")
+KEEP = ("penalty_coef", "truncation", "goal_pending", "joint_range", "params")
 """Info keys that `AutoReset` carries over a reset by default (absent keys are skipped)."""
 
 
@@ -101,10 +101,13 @@ class AutoReset(Wrapper):
 
     The returned state of a finished env carries the reset's physics, observation and info, and the
     finishing step's reward, done and metrics (so `ep_*` metrics there are the finished episode's).
-    Info keys in `keep` survive the reset: the curriculum's `penalty_coef`; `truncation`, which says
+    Info keys in `keep` survive the reset: the env's traced `params` (`SequentialReacher.with_params`); the
+    curriculum's `penalty_coef`; `truncation`, which says
     whether the finishing step hit the time limit (a learner bootstraps there instead of stopping); a goal
     sampler's `goal_pending`, which the env's `after_reset` hook (if it has one) then makes the new episode's
     goal; the maturational clock's `joint_range`.
+    An env with a `carry_over(prev, fresh)` method then says what of the finished episode runs on into the new one
+    (the reacher's ISI in progress).
     `info["final_obs"]` is the observation the step produced before any reset, so a learner can bootstrap
     the value of a truncated episode from its real last state.
     When no env of the batch is done, a `lax.cond` skips the reset entirely. Under an outer vmap over
@@ -119,6 +122,9 @@ class AutoReset(Wrapper):
         # A goal-conditioned env starts a reset episode at the kept `goal_pending` through this hook.
         hook = getattr(self.env.unwrapped, "after_reset", None)
         self._after_reset = None if hook is None else jax.vmap(hook)
+        # An env whose episodes share state across a reset (the reacher's ISI carry-over) says what carries.
+        carry = getattr(self.env.unwrapped, "carry_over", None)
+        self._carry_over = None if carry is None else jax.vmap(carry)
 
     def after_reset(self, state: State) -> State:
         """Apply the env's `after_reset` hook (if it has one) to every env of the batch: e.g. start every
@@ -142,6 +148,8 @@ class AutoReset(Wrapper):
             fresh_info = dict(fresh.info, final_obs=state.obs)
             fresh_info.update({k: state.info[k] for k in self.keep if k in state.info})
             fresh = self.after_reset(fresh.replace(info=fresh_info))
+            if self._carry_over is not None:
+                fresh = self._carry_over(state, fresh)
             fresh_info = fresh.info
             done = state.done.astype(bool)
 
