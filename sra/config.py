@@ -151,18 +151,40 @@ class Config:
         return self
 
     def to_json(self) -> Dict[str, Any]:
-        return dataclasses.asdict(self)
+        out = dataclasses.asdict(self)
+        out["presets_version"] = PRESETS_VERSION
+        return out
+
+    def env_values(self) -> Dict[str, Any]:
+        """Every field of the env config this Config resolves to (preset, then overrides): what a run ran with."""
+        from sra import envs
+        return dataclasses.asdict(envs.make_config(self.env, self.env_preset, **self.env_kwargs()))
 
     @classmethod
     def from_json(cls, data: Dict[str, Any]) -> "Config":
+        """Inverse of `to_json`. A config written before the env presets were renamed (no `presets_version`)
+        gets the preset and overrides that give its old values (`LEGACY_PRESETS` of its env)."""
         data = dict(data)
+        version = data.pop("presets_version", 1)
         data["env_overrides"] = tuple((k, _tuplify(v)) for k, v in data.get("env_overrides", ()))
+        if version < 2:
+            from sra import envs
+            legacy = envs.legacy_presets(data.get("env", "sequential_reacher"))
+            if data.get("env_preset", "paper") in legacy:
+                name, extra = legacy[data.get("env_preset", "paper")]
+                given = dict(data["env_overrides"])
+                data["env_preset"] = name
+                data["env_overrides"] = tuple((k, v) for k, v in extra if k not in given) + data["env_overrides"]
         data["hidden_sizes"] = tuple(data.get("hidden_sizes", (128, 128)))
         fields = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - fields)
         if unknown:
             raise ValueError(f"unknown Config field(s) {unknown}; valid: {sorted(fields)}")
         return cls(**data)
+
+
+PRESETS_VERSION = 2
+"""1: env presets before 2026-12-15 (the reacher's `paper` = ISI 250 physics steps); 2: the frame reading."""
 
 
 def _tuplify(v):

@@ -11,7 +11,13 @@ run is a vmap of size one. Metrics leave the program as fixed-size per-update su
 per-step trajectories, so 800 learners x 6M steps need no more memory per learner than one run.
 
 The curriculum: before every env step the env's `penalty_coef` is `hyper.penalty` once the learner's step
-count (decisions summed over its envs, counted as ML-Agents did) has reached `hyper.onset`, else 0.
+count (decisions summed over its envs, counted as ML-Agents did) has reached `hyper.onset`, else 0; with
+`hyper.onset_gating` as ML-Agents 0.17 applied it (`penalty_coefficients`: after `min_lesson_length` finished
+episodes, each env at its next episode start). `TrainState.episodes` counts the finished episodes.
+
+Traced env fields (`hyper.env`, e.g. the reacher's ISI or hand observation): `init` writes them into every env's
+`info["params"]` (`env.with_params`), where `AutoReset` keeps them, so learners of one program may run different
+task variants.
 
 Goal samplers (`config.goals` != 'none', a goal-conditioned env such as `goal_reacher`): the sampler's state
 (sra.goals) lives in `TrainState.goals`, so vmapping over learners gives each its own tree. The tree is fixed
@@ -157,6 +163,25 @@ def check_hyper(config: Config, hyper: Hyper) -> None:
                            psi0=a(h.mat_psi0), lam=a(h.mat_lam), maxinc=a(h.mat_maxinc))
 
 
+def penalty_coefficients(current: jax.Array, starting: jax.Array, steps, episodes, hyper: Hyper) -> jax.Array:
+    """[num_envs] movement-penalty coefficients for the next decision (the curriculum's lesson 2), from each env's
+    `current` coefficient, whether it is at an episode's first decision (`starting`), the learner's step count and
+    its finished episodes.
+
+    hyper.onset_gating = 0: every env has `hyper.penalty` from learner step `hyper.onset` on. 1: as ML-Agents 0.17
+    applied its curriculum: the lesson changes only once `hyper.min_lesson_length` episodes have finished (and the
+    onset is reached), and each env reads the new value at its next episode start (`OnEpisodeBegin` ->
+    `SetResetParameters` in the original). ML-Agents 0.17 forced that start at once (its trainer controller resets
+    every env on a lesson change: `reset_env_if_ready` -> `end_trainer_episodes`); with all envs' episodes aligned,
+    as here, the two coincide whenever the change falls on an episode boundary (any onset that is a multiple of
+    num_envs x episode length, e.g. all the paper's)."""
+    on = steps >= hyper.onset
+    gated = hyper.onset_gating > 0.5
+    on = on & (~gated | (episodes >= hyper.min_lesson_length))
+    target = jnp.broadcast_to(jnp.where(on, hyper.penalty, 0.0).astype(jnp.float32), current.shape)
+    return jnp.where(gated & ~starting, current, target)
+
+
 def make_env(config: Config):
     return envs.make(config.env, config.env_preset, **config.env_kwargs())
 
@@ -200,22 +225,8 @@ def make_train(config: Config) -> Trainer:
         return samplers[0].stats(goal_state[0] if config.goals == "switch" else goal_state)
 
     def penalty_coefs(env_state: State, steps, episodes, hyper: Hyper) -> jax.Array:
-        """[num_envs] movement-penalty coefficients for the next decision (the curriculum's lesson 2).
-
-        hyper.onset_gating = 0: every env has `hyper.penalty` from learner step `hyper.onset` on. 1: as
-        ML-Agents 0.17 applied its curriculum: the lesson changes only once `hyper.min_lesson_length` episodes
-        have finished (and the onset is reached), and each env reads the new value at its next episode start
-        (`OnEpisodeBegin` -> `SetResetParameters`). ML-Agents 0.17 forced that start at once (its trainer
-        controller resets every env on a lesson change); with all envs' episodes aligned, as here, the two
-        coincide whenever the change falls on an episode boundary (every onset that is a multiple of
-        num_envs x episode length, e.g. all the paper's)."""
-        on = steps >= hyper.onset
-        gated = hyper.onset_gating > 0.5
-        on = on & (~gated | (episodes >= hyper.min_lesson_length))
-        target = jnp.where(on, hyper.penalty, 0.0).astype(jnp.float32)
-        target = jnp.full((num_envs,), target, jnp.float32)
         starting = env_state.info["episode"]["length"] == 0  # EpisodeStats: no decision taken in this episode
-        return jnp.where(gated & ~starting, env_state.info["penalty_coef"], target)
+        return penalty_coefficients(env_state.info["penalty_coef"], starting, steps, episodes, hyper)
 
     def init(hyper: Hyper, key: jax.Array) -> TrainState:
         k_net, k_env, k_run = jax.random.split(key, 3)

@@ -315,7 +315,8 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
         os.makedirs(run_dir, exist_ok=True)
         spec = {"config": config.to_json(), "steps": config.total_steps, "summary_freq": summary_freq,
                 "num_updates": config.num_updates, "buffer_size": config.buffer_size,
-                "conditions": learners.conditions, "learners": learners.to_json(), **(extra or {})}
+                "conditions": learners.conditions, "learners": learners.to_json(),
+                "env_values": config.env_values(), **(extra or {})}
         spec_path = os.path.join(run_dir, "config.json")
         if not resume:
             if os.path.exists(spec_path) or os.path.exists(os.path.join(run_dir, "checkpoints")):

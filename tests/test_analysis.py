@@ -147,15 +147,15 @@ def test_report_has_every_section_and_figure(paper_report):
 
 def test_findings_hold_on_paper_like_data(paper_run):
     verdicts = {f.key: f.verdict for f in findings(compute_results(load_run(paper_run)))}
-    assert verdicts == dict.fromkeys(verdicts, "holds") and len(verdicts) == 6
+    assert verdicts == dict.fromkeys(verdicts, "held") and len(verdicts) == 6
 
 
 def test_findings_flip_when_data_contradict_the_paper(tmp_path):
     run = load_run(make_fake_run(tmp_path, profile="contradict"))
     verdicts = {f.key: f.verdict for f in findings(compute_results(run))}
     for key in ("reward", "variability", "slower", "centering", "centering_curriculum"):
-        assert verdicts[key] == "does not hold", key
-    assert verdicts["bimodal"] != "holds"  # no still learners at onset 0
+        assert verdicts[key] == "not held", key
+    assert verdicts["bimodal"] != "held"  # no still learners at onset 0
 
 
 def test_results_reproducible_by_seed(paper_run):

@@ -165,19 +165,20 @@ def test_isi_lasts_its_configured_length(isi):
     assert int(s.info["active"]) == expected_next != touched_target
 
 
-def test_penalty_equals_coefficient_times_displacement(env, fns):
-    reset, step = fns
-    s = reset(jax.random.PRNGKey(0)).replace()
-    s = s.replace(info=dict(s.info, penalty_coef=jnp.float32(0.25)))
-    s1 = step(s, jnp.array([0.8, -0.3, 0.5, 0.9]))
-    disp = np.linalg.norm(np.asarray(s1.obs[29:32]) - np.asarray(s.obs[29:32]))
-    assert disp > 0.01 and float(s1.metrics["touched"]) == 0.0
-    assert float(s1.reward) == pytest.approx(-0.25 * disp, rel=1e-5)
-    code = envs.make("sequential_reacher", preset="unity")
-    s = code.reset(jax.random.PRNGKey(0))
-    s = s.replace(info=dict(s.info, penalty_coef=jnp.float32(0.25)))
-    s1 = jax.jit(code.step)(s, jnp.array([0.8, -0.3, 0.5, 0.9]))
-    assert float(s1.reward) == pytest.approx(-0.25 * 4 * disp, rel=1e-4)  # charged at each physics step
+def test_penalty_equals_coefficient_times_displacement():
+    action = jnp.array([0.8, -0.3, 0.5, 0.9])
+    charged = {}
+    for preset in ("realtime", "paper", "unity"):
+        e = envs.make("sequential_reacher", preset=preset)
+        s = e.reset(jax.random.PRNGKey(0))
+        s = s.replace(info=dict(s.info, penalty_coef=jnp.float32(0.25)))
+        s1 = jax.jit(e.step)(s, action)
+        disp = float(np.linalg.norm(np.asarray(e.hand_position(s1)) - np.asarray(e.hand_position(s))))
+        assert disp > 0.01 and float(s1.metrics["touched"]) == 0.0
+        charged[preset] = -float(s1.reward) / (0.25 * disp)
+    # realtime: once per decision (the paper's "each time step" read as a decision); paper and unity: the code's
+    # charge of the decision's displacement at each of its 4 physics steps.
+    assert charged == pytest.approx({"realtime": 1.0, "paper": 4.0, "unity": 4.0}, rel=1e-4)
 
 
 def test_truncation_at_decision_1000(env, fns):
@@ -309,13 +310,18 @@ def test_registry_errors_name_the_valid_values():
         envs.make("sequential_reacher", move_penalty_per="second")
 
 
-def test_presets_differ_where_paper_and_code_disagree():
-    paper = envs.make_config("sequential_reacher", "paper")
-    unity = envs.make_config("sequential_reacher", "unity")
-    assert paper.isi == 250 and paper.isi_decisions == 63
-    assert unity.isi == 42 and unity.isi_decisions == 11
-    assert (paper.move_penalty_per, unity.move_penalty_per) == ("decision", "physics_step")
-    assert paper.torque_scale == unity.torque_scale == 50.0
+def test_presets_are_the_frame_readings_and_the_old_values():
+    paper, unity, realtime = (envs.make_config("sequential_reacher", p) for p in ("paper", "unity", "realtime"))
+    # 250 and 50 rendered frames at 16.7 physics steps per frame (mlagents-learn's time_scale 20, 60 fps).
+    assert (paper.isi, paper.isi_decisions) == (4167, 1042) and (unity.isi, unity.isi_decisions) == (833, 209)
+    assert (realtime.isi, realtime.isi_decisions) == (250, 63)
+    assert (paper.move_penalty_per, unity.move_penalty_per, realtime.move_penalty_per) == (
+        "physics_step", "physics_step", "decision")
+    assert (paper.isi_carry_over, unity.isi_carry_over, realtime.isi_carry_over) == (True, True, False)
+    assert (paper.hand_obs, unity.hand_obs, realtime.hand_obs) == ("true", "constant", "true")
+    assert paper.torque_scale == unity.torque_scale == realtime.torque_scale == 50.0
+    from sra.envs.reacher import FRAME_PHYSICS_STEPS
+    assert round(250 * FRAME_PHYSICS_STEPS) == 4167 and round(50 * FRAME_PHYSICS_STEPS) == 833
 
 
 # ---------------------------------------------------------------------------------------------- brax

@@ -7,9 +7,10 @@ from sra.config import preset
 
 
 def test_reacher_learns_within_a_cpu_budget():
-    # `python train.py`'s configuration (the paper's learner and env, penalty from 400K steps), cut to 2.5M
-    # learner steps (about a minute of 2-core CPU time).
-    cfg, h = preset("cpu", total_steps=2_500_000)
+    # `python train.py`'s learner (the paper's, penalty from 400K steps) on the `realtime` env preset (ISI 250
+    # physics steps: ~13 touches per episode once learnt, so learning shows in touches within 2.5M learner steps,
+    # about a minute of 2-core CPU time; the paper preset allows about one touch per episode).
+    cfg, h = preset("cpu", total_steps=2_500_000, env_preset="realtime")
     res = sweep.run(cfg, sweep.grid(h, seeds=[0]), progress=False)
     touches = res.metrics["touches"][0]
     # The first updates act with the untrained policy: random Gaussian actions (std 1/3 after ML-Agents'

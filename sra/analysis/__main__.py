@@ -1,4 +1,4 @@
-"""python -m sra.analysis RUN_DIR [--out DIR] [--window 5e6:6e6] [--seed 0] [--splits 100] [--metrics a,b]"""
+"""python -m sra.analysis RUN_DIR [--out DIR] [--window 5e6:6e6] [--seed 0] [--splits 100] [--metrics a,b] [--still-touches 0.1]"""
 
 from __future__ import annotations
 
@@ -28,14 +28,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="seed of the split-half resampling")
     parser.add_argument("--splits", type=int, default=N_SPLITS, help="split-half resamples per condition")
     parser.add_argument(
-        "--metrics", default="", help="comma-separated extra metrics for the late-window table (e.g. entropy_loss,approx_kl)"
+        "--metrics", default="", help="comma-separated extra metrics for the late-window table (e.g. policy_entropy,approx_kl)"
     )
+    parser.add_argument("--still-touches", type=float, default=None, help="a learner with fewer late touches per "
+                        "episode than this is 'still' (default 0.1)")
     args = parser.parse_args(argv)
     if args.splits < 1:
         parser.error(f"--splits must be at least 1, got {args.splits}")
     try:
         extra = tuple(name for name in args.metrics.split(",") if name)
-        path = analyze(args.run_dir, args.out, args.window, args.seed, args.splits, extra)
+        path = analyze(args.run_dir, args.out, args.window, args.seed, args.splits, extra,
+                       still_touches=args.still_touches)
     except AnalysisError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -160,24 +160,41 @@ def _mean_and_sd(x: np.ndarray) -> tuple[float, float]:
 
 
 def onset_curve(res: Results, path: Path) -> Path:
-    """Late reward against onset: mean ± SD across learners (line per β) and each learner's late mean (dots)."""
-    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    """Against onset, per β: (a) late reward, mean ± SD across learners and each learner's late mean (dots); (b) the
+    fraction of still learners; (c) the split-half SD of late reward (mean of the 200 SDs). The paper's four onsets
+    are marked."""
+    from . import paper
+
+    fig, axes = plt.subplots(3, 1, figsize=(7, 8.5), sharex=True, layout="constrained")
     learner_reward = res.learner_late_means("return")
+    still = np.zeros(res.run.n_learners, bool)
+    still[res.still_learners()] = True
     for k, beta in enumerate(res.entropies()):
         group = res.group(beta)
         onsets = np.array([c.onset for c in group])
         means, sds = np.array([_mean_and_sd(learner_reward[c.learners]) for c in group]).T
         colour = plt.get_cmap("tab10")(k)
+        ax = axes[0]
         ax.plot(onsets, means, "-o", color=colour, ms=4, label=f"β={format_beta(beta)} (mean ± SD)")
         ax.fill_between(onsets, means - sds, means + sds, color=colour, alpha=0.15, lw=0)
         for c in group:
             ax.scatter(np.full(c.learners.size, c.onset), learner_reward[c.learners], s=10, color=colour, alpha=0.5, lw=0)
-    ax.xaxis.set_major_formatter(STEPS_FORMATTER)
-    ax.set_xlabel("curriculum onset (learner steps)")
-    ax.set_ylabel(f"late {METRIC_LABELS['return']}")
-    ax.legend(fontsize="small")
+        axes[1].plot(onsets, [still[c.learners].mean() for c in group], "-o", color=colour, ms=4)
+        sd = [np.nanmean(res.split_half["return"][c.index]) if np.isfinite(res.split_half["return"][c.index]).any()
+              else np.nan for c in group]
+        axes[2].plot(onsets, sd, "-o", color=colour, ms=4)
+    for ax in axes:
+        for onset in paper.ONSETS:
+            ax.axvline(onset, color="0.6", lw=0.8, ls=":", zorder=0)
+    axes[0].set_ylabel(f"late {METRIC_LABELS['return']}")
+    axes[0].legend(fontsize="small")
+    axes[1].set_ylabel(f"still fraction\n(late touches < {res.still_touches:g})")
+    axes[1].set_ylim(-0.03, 1.03)
+    axes[2].set_ylabel("split-half SD of late reward")
+    axes[2].xaxis.set_major_formatter(STEPS_FORMATTER)
+    axes[2].set_xlabel("curriculum onset (learner steps); dotted: the paper's onsets")
     start, end = format_steps(res.window.start), format_steps(res.window.end)
-    return _save(fig, path, f"Late reward ({start}–{end}) vs onset; dots: individual learners")
+    return _save(fig, path, f"Late window ({start}–{end}) vs onset; dots: individual learners")
 
 
 def make_figures(res: Results, out_dir: str | Path) -> dict[str, Path]:

@@ -1,8 +1,14 @@
-"""The paper's findings, each tested on the data: a list of checks (one per β and comparison) and a verdict.
+"""The paper's findings, each tested on the data: a list of checks (one per β and comparison) and two verdicts.
 
-A check passes when the difference goes the paper's way and Welch's (or, for ISI vs whole episode, a
-paired) t-test gives p < alpha. Conditions are matched to the paper's onsets (0, 400K, 800K, 2M) per β;
-ISI centering is checked in every compared condition (all of a β's, or the paper's onsets on a fine grid).
+Every check is made twice. *Pooled*: on all late-window summaries of a condition's learners pooled, the unit of the
+paper's own tests (5 runs × 20 summaries; its t(396)-style numbers) — summaries of one learner are not
+independent, so this overstates the evidence. *Learners*: on one value per learner (its late-window mean), the
+test a claim about conditions needs (≥ 20 seeds per condition: single learners are chaotic). A check passes when
+the difference goes the paper's way with p < alpha: Welch's t for means, the Brown–Forsythe test (Levene's,
+centred on medians) for the spread of learner means, split-half SD sets for the pooled spread, a paired t for ISI
+vs whole episode. Verdicts: held (every testable check passes), not held (none), partly held (k of n), not
+testable. Conditions are matched to the paper's onsets (0, 400K, 800K, 2M) per β; ISI centering is checked in every
+compared condition (all of a β's, or the paper's onsets on a fine grid).
 """
 
 from __future__ import annotations
@@ -19,7 +25,20 @@ from .results import Results
 @dataclass(frozen=True)
 class Check:
     text: str
-    passed: bool | None  # None: not testable (a condition is missing or a test is not computable)
+    passed: bool | None  # pooled summaries; None: not testable (a condition is missing or a test not computable)
+    passed_learners: bool | None = None  # one value per learner
+
+
+def _verdict(results: list) -> str:
+    testable = [r for r in results if r is not None]
+    passed = sum(r is True for r in testable)
+    if not testable:
+        return "not testable"
+    if passed == len(testable):
+        return "held"
+    if passed == 0:
+        return "not held"
+    return f"partly held ({passed} of {len(testable)} checks)"
 
 
 @dataclass(frozen=True)
@@ -38,13 +57,13 @@ class Finding:
 
     @property
     def verdict(self) -> str:
-        if self.n_testable == 0:
-            return "not testable"
-        if self.n_passed == self.n_testable:
-            return "holds"
-        if self.n_passed == 0:
-            return "does not hold"
-        return f"partly holds ({self.n_passed} of {self.n_testable} checks)"
+        """On pooled summaries (the paper's unit)."""
+        return _verdict([c.passed for c in self.checks])
+
+    @property
+    def verdict_learners(self) -> str:
+        """On one value per learner."""
+        return _verdict([c.passed_learners for c in self.checks])
 
 
 def _beta(beta: float) -> str:
@@ -62,15 +81,22 @@ def _compare(res: Results, metric: str, beta: float, a: float, b: float, higher:
     if a not in conds or b not in conds:
         return _missing(beta, *(o for o in (a, b) if o not in conds))
     test = (res.sd_test if sd else res.welch)(metric, conds[a], conds[b])
+    learn = (res.spread_learners if sd else res.welch_learners)(metric, conds[a], conds[b])
     what = "split-half SD" if sd else "mean"
     sign = ">" if higher else "<"
     text = (
-        f"{_beta(beta)}: {what} onset {format_steps(a)} {sign} onset {format_steps(b)}: "
-        f"{test.mean_a:.4g} vs {test.mean_b:.4g}, {test.describe()}"
+        f"{_beta(beta)}: {what} onset {format_steps(a)} {sign} onset {format_steps(b)}: pooled "
+        f"{test.mean_a:.4g} vs {test.mean_b:.4g}, {test.describe()}; learners "
+        f"{'SD ' if sd else ''}{learn.mean_a:.4g} vs {learn.mean_b:.4g} (n = {learn.n_a}, {learn.n_b}), "
+        f"{learn.describe()}"
     )
-    if not test.valid:
-        return Check(text, None)
-    return Check(text, test.favours_a(res.alpha) if higher else test.favours_b(res.alpha))
+
+    def verdict(t):
+        if not t.valid:
+            return None
+        return t.favours_a(res.alpha) if higher else t.favours_b(res.alpha)
+
+    return Check(text, verdict(test), verdict(learn))
 
 
 def intermediate_onsets_win(res: Results) -> Finding:
@@ -97,11 +123,13 @@ def isi_centering(res: Results) -> Finding:
     for beta in res.entropies():
         for cond in res.compared_conditions(beta):
             test = res.isi_vs_episode(cond)
+            learn = res.isi_vs_episode_learners(cond)
             text = (
                 f"{_beta(beta)}, onset {format_steps(cond.onset)}: ISI {test.mean_a:.4g} vs whole episode "
-                f"{test.mean_b:.4g} (paired), {test.describe()}"
+                f"{test.mean_b:.4g} (paired), pooled {test.describe()}; learners {learn.describe()}"
             )
-            checks.append(Check(text, test.favours_b(res.alpha) if test.valid else None))
+            checks.append(Check(text, test.favours_b(res.alpha) if test.valid else None,
+                                learn.favours_b(res.alpha) if learn.valid else None))
     return Finding(
         "centering", "During the ISI agents wait nearer the optimal position than over the whole episode.", tuple(checks)
     )
@@ -130,7 +158,8 @@ def late_onset_slower(res: Results) -> Finding:
 
 
 def zero_onset_splits(res: Results) -> Finding:
-    """A 'still' group and a few very good agents at onset 0: the best 0-onset learner beats the 400K/800K means."""
+    """A 'still' group at onsets 0 and 2M and a few very good agents at onset 0: still learners at 0 and 2M, and
+    the best 0-onset learner beats the 400K/800K means."""
     still = set(res.still_learners().tolist())
     reward = res.learner_late_means("return")
     checks = []
@@ -140,14 +169,19 @@ def zero_onset_splits(res: Results) -> Finding:
             checks.append(_missing(beta, 0.0))
             continue
         zero = conds[0.0]
-        n_still = len(still & set(zero.learners.tolist()))
-        checks.append(
-            Check(
-                f"{_beta(beta)}: {n_still} of {zero.learners.size} onset-0 learners are still "
-                f"(late touches < {res.still_touches:g} per episode)",
-                n_still > 0,
+        for onset in (0.0, 2_000_000.0):
+            if onset not in conds:
+                checks.append(_missing(beta, onset))
+                continue
+            members = conds[onset].learners
+            n_still = len(still & set(members.tolist()))
+            checks.append(
+                Check(
+                    f"{_beta(beta)}: {n_still} of {members.size} onset-{format_steps(onset)} learners are still "
+                    f"(late touches < {res.still_touches:g} per episode)",
+                    n_still > 0, n_still > 0,
+                )
             )
-        )
         best = float(np.nanmax(reward[zero.learners])) if np.isfinite(reward[zero.learners]).any() else np.nan
         for onset in paper.INTERMEDIATE:
             if onset not in conds:
@@ -155,15 +189,15 @@ def zero_onset_splits(res: Results) -> Finding:
                 continue
             samples = res.window.samples("return", conds[onset])
             mean = float(samples.mean()) if samples.size else np.nan
+            ok = bool(best > mean) if np.isfinite(best) and np.isfinite(mean) else None
             checks.append(
-                Check(
-                    f"{_beta(beta)}: best onset-0 learner {best:.4g} vs onset {format_steps(onset)} mean {mean:.4g}",
-                    bool(best > mean) if np.isfinite(best) and np.isfinite(mean) else None,
-                )
+                Check(f"{_beta(beta)}: best onset-0 learner {best:.4g} vs onset {format_steps(onset)} mean {mean:.4g}",
+                      ok, ok)
             )
     return Finding(
         "bimodal",
-        "Onset 0 splits into a still group that never learns to reach and a few agents better than the 400K/800K means.",
+        "Onsets 0 and 2M hold a still group that never learns to reach; onset 0 also a few agents better than the "
+        "400K/800K means.",
         tuple(checks),
     )
 

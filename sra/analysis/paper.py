@@ -18,7 +18,12 @@ MEANS = {
     "distance_moved": {0.0: 0.034, 400_000.0: 0.053},
 }
 
-# Mean split-half resampled SDs.
+FRAME_DECISIONS = (20.0 / 60.0) / 0.02 / 4.0
+"""Decisions per rendered frame under mlagents-learn (time_scale 20 / capture_frame_rate 60 = 1/3 s of game time,
+0.02 s physics steps, 4 per decision): 4.17. The paper's response times count frames (FIDELITY.md)."""
+RT_UNIT = "frames"
+
+# Mean split-half resampled SDs (of pooled late summaries, the paper's unit); response_time in frames.
 SPLIT_HALF_SD = {
     "return": {0.0: 0.30, 400_000.0: 0.06, 800_000.0: 0.04},
     "response_time": {0.0: 5.12, 400_000.0: 1.28, 800_000.0: 0.67},
@@ -34,7 +39,7 @@ SPLIT_HALF_TESTS = {
     "distance_moved": {(0.0, 400_000.0): "t(359) = 414.1", (0.0, 800_000.0): "t(331) = 679.05", (400_000.0, 800_000.0): "t(359) = 54.68"},
 }
 
-REWARD_TEST = "400K and 800K beat 0 and 2M: ts > 2.44, ps < .026"
+REWARD_TEST = "400K and 800K beat 0 and 2M: ts > 2.44, ps < .026 (pooled summaries)"
 BEST_ZERO_ONSET = 0.720  # the best 0-onset learner's cumulative reward
 STILL_GROUP_REWARD = -0.019  # mean cumulative reward of the agents that stay still (0- and 2M-onset)
 

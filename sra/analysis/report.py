@@ -87,6 +87,8 @@ def _run_section(res: Results) -> list[str]:
             ["partial", partial],
             ["late window", res.window.note],
             ["split-half resampling", f"{res.n_splits} splits per condition, seed {res.seed}"],
+            ["still learner", f"late touches < {res.still_touches:g} per episode"],
+            ["env", _env_values(run.config)],
         ],
     )
     rows = [
@@ -97,18 +99,46 @@ def _run_section(res: Results) -> list[str]:
     return lines + _table(["condition", "name", "onset", "β", "learners", "seeds"], rows)
 
 
+def _env_values(config: dict) -> str:
+    """What the run's env ran with: config.json's `env_values`, else what its (possibly legacy) preset means."""
+    values = config.get("env_values")
+    label = ""
+    if values is None and isinstance(config.get("config"), dict):
+        try:
+            from sra.config import Config
+            cfg = Config.from_json(config["config"])
+            values = cfg.env_values()
+            label = f"preset `{cfg.env_preset}`{' + ' + str(dict(cfg.env_overrides)) if cfg.env_overrides else ''} "
+            if "presets_version" not in config["config"]:
+                label += f"(written as `{config['config'].get('env_preset')}` before the presets were renamed) "
+        except Exception as e:  # a synthetic or foreign run: say so instead of failing the report
+            return f"unknown ({type(e).__name__})"
+    if not values:
+        return "not recorded"
+    keys = ("isi", "move_penalty_per", "isi_carry_over", "hand_obs", "torque_scale", "max_angular_velocity",
+            "episode_length")
+    shown = ", ".join(f"{k} {values[k]}" for k in keys if k in values)
+    return (label + shown).strip()
+
+
 def _late_section(res: Results) -> list[str]:
     lines = [
         "## Late-window summary",
         "",
-        "Mean ± SD over all late-window summaries of a condition's learners (n: summaries with episodes).",
+        "Mean ± SD over all late-window summaries of a condition's learners (n: summaries with episodes); "
+        f"learner means: mean ± SD over learners of each learner's late mean. Response time also in rendered "
+        f"frames, the paper's unit (1 frame = {paper.FRAME_DECISIONS:.3g} decisions under mlagents-learn).",
         "",
     ]
     rows = []
     for c in res.conditions:
         n = res.window.samples("return", c).size
-        rows.append([c.label, str(n)] + [_mean_sd(res.window.samples(m, c)) for m in res.table_metrics])
-    return lines + _table(["condition", "n"] + [METRIC_LABELS.get(m, m) for m in res.table_metrics], rows)
+        rt = res.window.samples("response_time", c) / paper.FRAME_DECISIONS
+        rows.append([c.label, str(n)] + [_mean_sd(res.window.samples(m, c)) for m in res.table_metrics]
+                    + [_mean_sd(rt), _mean_sd(res.window.learner_means("return", c))])
+    header = (["condition", "n"] + [METRIC_LABELS.get(m, m) for m in res.table_metrics]
+              + ["response time (frames)", "reward, learner means"])
+    return lines + _table(header, rows)
 
 
 def _reward_section(res: Results) -> list[str]:
@@ -143,8 +173,8 @@ def _other_section(res: Results) -> list[str]:
     return lines + _table(["metric", "β", "a", "b", "mean a", "mean b", "t (df)", "p"], rows)
 
 
-def _sd(res: Results, metric: str, c: Condition) -> str:
-    sds = res.split_half[metric][c.index]
+def _sd(res: Results, metric: str, c: Condition, scale: float = 1.0) -> str:
+    sds = res.split_half[metric][c.index] / scale
     return "–" if not np.isfinite(sds).any() else f"{_g(np.nanmean(sds))} ± {_g(np.nanstd(sds, ddof=1), 2)}"
 
 
@@ -166,20 +196,23 @@ def _paper_section(res: Results) -> list[str]:
         "## Beside the paper",
         "",
         "Conditions matched to the paper's onsets (within 10%). The paper does not say which β its numbers are "
-        "for, so every β is listed. Paper units: response time in time steps; here in decisions.",
+        "for, so every β is listed. The paper's numbers are of pooled late summaries (5 runs × 20); ours here too. "
+        f"Response time in the paper's unit, rendered frames (decisions / {paper.FRAME_DECISIONS:.3g}).",
         "",
     ]
     rows = []
     for metric in ("return", "response_time", "distance_to_optimal", "distance_moved"):
+        scale = paper.FRAME_DECISIONS if metric == "response_time" else 1.0
         for beta in res.entropies():
             for onset, c in res.paper_conditions(beta).items():
-                mean = res.window.samples(metric, c)
+                mean = res.window.samples(metric, c) / scale
                 rows.append([
-                    SHORT[metric], c.label, _g(mean.mean(), 4) if mean.size else "–",
-                    _g(paper.MEANS.get(metric, {}).get(onset)), _sd(res, metric, c),
+                    SHORT[metric] + (" (frames)" if scale != 1.0 else ""), c.label, _g(mean.mean(), 4) if mean.size else "–",
+                    _g(paper.MEANS.get(metric, {}).get(onset)), _sd(res, metric, c, scale),
                     _g(paper.SPLIT_HALF_SD.get(metric, {}).get(onset)),
                 ])  # fmt: skip
-    lines += _table(["metric", "condition", "late mean", "paper mean", "split-half SD", "paper SD"], rows, NO_PAPER_ONSETS)
+    lines += _table(["metric", "condition", "late mean", "paper mean (pooled)", "split-half SD", "paper SD (pooled)"],
+                    rows, NO_PAPER_ONSETS)
     lines += ["Split-half SD sets compared with Welch's t (t > 0: a more variable than b):", ""]
     rows = []
     for metric, tests in paper.SPLIT_HALF_TESTS.items():
@@ -235,11 +268,17 @@ def _findings_section(found: list[Finding], alpha: float) -> list[str]:
         "(✓ passes, ✗ fails, – not testable).",
         "",
     ]
+    lines[2] = (f"A check passes when the difference goes the paper's way with p < {alpha:g}, tested twice: on "
+                "pooled late summaries (the paper's unit; summaries of one learner are not independent) and on "
+                "learner means (one value per learner: the test a claim about conditions needs). Marks: pooled / "
+                "learners (✓ passes, ✗ fails, – not testable).")
     mark = {True: "✓", False: "✗", None: "–"}
-    lines += [f"{i}. {f.claim} **{f.verdict.capitalize()}.**" for i, f in enumerate(found, 1)] + ["", "Checks:", ""]
+    lines += ["| finding | pooled summaries | learner means |", "|---|---|---|"]
+    lines += [f"| {i}. {f.claim} | **{f.verdict}** | **{f.verdict_learners}** |" for i, f in enumerate(found, 1)]
+    lines += ["", "Checks:", ""]
     for f in found:
-        lines.append(f"- {f.claim} ({f.verdict})")
-        lines += [f"    - {mark[c.passed]} {c.text}" for c in f.checks]
+        lines.append(f"- {f.claim} (pooled: {f.verdict}; learners: {f.verdict_learners})")
+        lines += [f"    - {mark[c.passed]}/{mark[c.passed_learners]} {c.text}" for c in f.checks]
     return lines + [""]
 
 
@@ -281,15 +320,19 @@ def analyze(
     seed: int = 0,
     n_splits: int = N_SPLITS,
     extra_metrics: tuple[str, ...] = (),
+    still_touches: float | None = None,
 ) -> Path:
     """Load a run, compute everything, write figures and REPORT.md into out_dir (default: the run directory).
 
-    extra_metrics: more metric names of the run (e.g. "entropy_loss") for the late-window table.
+    extra_metrics: more metric names of the run (e.g. "policy_entropy") for the late-window table.
+    still_touches: the "still" threshold in late touches per episode (default `results.STILL_TOUCHES`).
     """
+    from .results import STILL_TOUCHES
     run = load_run(run_dir)
     out_dir = Path(run_dir if out_dir is None else out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    res = compute_results(run, window=window, seed=seed, n_splits=n_splits, extra_metrics=tuple(extra_metrics))
+    res = compute_results(run, window=window, seed=seed, n_splits=n_splits, extra_metrics=tuple(extra_metrics),
+                          still_touches=STILL_TOUCHES if still_touches is None else still_touches)
     found = findings(res)
     figures = make_figures(res, out_dir / FIGURE_DIR)
     path = out_dir / REPORT_NAME

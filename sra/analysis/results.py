@@ -14,14 +14,16 @@ import numpy as np
 
 from . import paper
 from .io import Condition, Run
-from .stats import N_SPLITS, TTest, paired, split_half_sds, welch
+from .stats import N_SPLITS, TTest, brown_forsythe, paired, split_half_sds, welch
 from .summaries import PAPER_WINDOW, LateWindow, Summary, late_window, summarize
 
 # Metrics compared between conditions (Welch) and resampled (split-half SDs), in report order.
 COMPARED_METRICS = ("return", "response_time", "distance_moved", "distance_to_optimal", "isi_distance_to_optimal")
 TABLE_METRICS = ("return", "touches") + COMPARED_METRICS[1:]
 ALPHA = 0.05
-STILL_TOUCHES = 1.0  # a learner touching fewer targets than this per episode (late mean) is "still"
+STILL_TOUCHES = 0.1
+"""Default threshold: a learner touching fewer targets than this per episode (late mean) is "still". The paper's
+task gives about one touch per episode (FIDELITY.md), so 1.0 would call every learner still."""
 MAX_ALL_PAIRS = 6  # with more conditions per β, pairwise tables cover only the paper's onsets
 
 
@@ -68,6 +70,11 @@ class Results:
         """Welch t on learners' late-window means (one value per learner)."""
         return welch(self.window.learner_means(metric, a), self.window.learner_means(metric, b))
 
+    def spread_learners(self, metric: str, a: Condition, b: Condition) -> TTest:
+        """Brown–Forsythe test of the spread of learners' late-window means (one value per learner); mean_a,
+        mean_b are the two SDs, t > 0 when a's spread is larger."""
+        return brown_forsythe(self.window.learner_means(metric, a), self.window.learner_means(metric, b))
+
     def sd_test(self, metric: str, a: Condition, b: Condition) -> TTest:
         """Welch t between two conditions' split-half SD sets."""
         return welch(self.split_half[metric][a.index], self.split_half[metric][b.index])
@@ -75,6 +82,11 @@ class Results:
     def isi_vs_episode(self, condition: Condition) -> TTest:
         """Paired t of ISI against whole-episode distance to optimal, over the same late-window summaries."""
         return paired(*self.window.paired("isi_distance_to_optimal", "distance_to_optimal", condition))
+
+    def isi_vs_episode_learners(self, condition: Condition) -> TTest:
+        """Paired t of each learner's late mean ISI distance against its whole-episode one."""
+        return paired(self.window.learner_means("isi_distance_to_optimal", condition),
+                      self.window.learner_means("distance_to_optimal", condition))
 
     def learner_late_means(self, metric: str) -> np.ndarray:
         """[L] each learner's late-window mean."""
@@ -106,11 +118,16 @@ def compute_results(
     n_splits: int = N_SPLITS,
     freq: float | None = None,
     extra_metrics: tuple[str, ...] = (),
+    still_touches: float = STILL_TOUCHES,
 ) -> Results:
     """Summaries, the late window and split-half SDs (seeded per metric and condition, so reproducible).
 
-    extra_metrics: more metric names of the run (e.g. "entropy_loss") for the late-window table.
+    extra_metrics: more metric names of the run (e.g. "policy_entropy") for the late-window table.
+    still_touches: a learner with fewer late touches per episode than this is "still".
     """
+    if not (np.isfinite(still_touches) and still_touches >= 0):
+        from .io import AnalysisError
+        raise AnalysisError(f"still_touches must be a number >= 0 (touches per episode), got {still_touches!r}")
     for name in extra_metrics:
         run.metric(name)  # an unknown name raises here, listing the valid ones
     summary = summarize(run, freq)
@@ -123,4 +140,4 @@ def compute_results(
         for m, metric in enumerate(COMPARED_METRICS)
     }
     table = TABLE_METRICS + tuple(m for m in extra_metrics if m not in TABLE_METRICS)
-    return Results(run, summary, late, int(seed), int(n_splits), split_half, table)
+    return Results(run, summary, late, int(seed), int(n_splits), split_half, table, still_touches=float(still_touches))

@@ -70,6 +70,20 @@ def welch(a, b) -> TTest:
     return TTest(float(res.statistic), float(res.df), float(res.pvalue), mean_a, mean_b, a.size, b.size)
 
 
+def brown_forsythe(a, b) -> TTest:
+    """Is a's spread different from b's? The Brown–Forsythe test (scipy `levene(center='median')`) on two samples
+    of one value per learner; NaNs dropped. Returned as a TTest whose mean_a / mean_b are the two SDs (ddof 1),
+    t = ±sqrt(F) signed by which spread is larger (positive: a more variable), df the denominator's."""
+    a, b = _finite(a), _finite(b)
+    sd_a = float(a.std(ddof=1)) if a.size > 1 else np.nan
+    sd_b = float(b.std(ddof=1)) if b.size > 1 else np.nan
+    if a.size < 2 or b.size < 2 or (np.ptp(a) == 0 and np.ptp(b) == 0):
+        return TTest(np.nan, np.nan, np.nan, sd_a, sd_b, a.size, b.size)
+    res = stats.levene(a, b, center="median")
+    t = float(np.sqrt(res.statistic)) * (1.0 if sd_a >= sd_b else -1.0)
+    return TTest(t, float(a.size + b.size - 2), float(res.pvalue), sd_a, sd_b, a.size, b.size)
+
+
 def paired(a, b) -> TTest:
     """Paired t-test of a against b on aligned samples (scipy `ttest_rel`); pairs with a NaN are dropped."""
     a, b = np.asarray(a, dtype=np.float64).ravel(), np.asarray(b, dtype=np.float64).ravel()

@@ -38,7 +38,7 @@ def _final_values(profile: str, onset: float, beta: float, learner: int, n_seeds
         p_still = (0.75 if x <= 0.6 else 0.4) * (1 - q)
         if learner < int(np.floor(n_seeds * p_still + 0.5)):
             return dict(
-                ret=-0.02 + jitter(0.003), touches=0.2, rt=300.0 + jitter(10), moved=0.004 + jitter(0.0005),
+                ret=-0.02 + jitter(0.003), touches=0.03, rt=300.0 + jitter(10), moved=0.004 + jitter(0.0005),
                 opt=5.0 + jitter(0.02), isi=5.0 + jitter(0.02),
             )  # fmt: skip
         ret = 0.70 if x < 0.2 else 0.2 + 0.35 * q
@@ -72,7 +72,7 @@ def _curves(final: dict, onset: float, t: np.ndarray, tau: float, rng) -> dict[s
     moved = np.where(t < onset, swing, after)
     return {
         "return": approach(-0.1, final["ret"]) + noise(0.02),
-        "touches": np.maximum(approach(0.5, final["touches"]) + noise(0.3), 0),
+        "touches": np.maximum(approach(0.5, final["touches"]) + noise(0.03 * max(final["touches"], 0.3)), 0),
         "response_time": np.maximum(approach(400.0, final["rt"]) * (1 + noise(0.02)), 1),
         "distance_moved": np.maximum(moved + noise(0.002), 1e-4),
         "distance_to_optimal": approach(7.0, final["opt"]) + noise(0.05),

@@ -20,6 +20,11 @@ def register(name: str, env_cls: Callable, config_cls: type, presets: dict) -> N
     _REGISTRY[name] = (env_cls, config_cls, presets)
 
 
+def legacy_presets(name: str) -> dict:
+    """{old preset name: (today's preset, overrides)} for configs written before the presets were renamed."""
+    return dict(reacher.LEGACY_PRESETS) if name == "sequential_reacher" else {}
+
+
 def names() -> Tuple[str, ...]:
     return tuple(sorted(_REGISTRY))
 

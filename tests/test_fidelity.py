@@ -1,0 +1,198 @@
+"""The faithful reacher (issue 12): ISI carry-over, the constant hand observation, ML-Agents' onset gating, traced
+env fields, calibration of each preset against FIDELITY.md, and old run directories."""
+
+import json
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import sra.envs as envs
+from sra import sweep
+from sra.config import Config, Hyper, preset
+from sra.envs.wrappers import wrap_for_training
+from sra.loop import penalty_coefficients
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+# --------------------------------------------------------------------------------------------- carry-over
+def _stepped_to_episode_end(carry: bool):
+    """Two envs, 10-decision episodes, no touches (tiny radius); env 0 is put 7 decisions into an ISI of 100 at
+    the episode's last decision, env 1 is not in an ISI. Returns (the state before, after that decision)."""
+    env = envs.make("sequential_reacher", "paper", episode_length=10, isi=400, touch_radius=1e-3,
+                    isi_carry_over=carry)
+    w = wrap_for_training(env, 2)
+    s = jax.jit(w.reset)(jax.random.split(jax.random.PRNGKey(3), 2))
+    step = jax.jit(w.step)
+    for _ in range(9):
+        s = step(s, jnp.full((2, 4), 0.7))
+    s = s.replace(info=dict(s.info, isi_left=jnp.asarray([7, 0], jnp.int32)))
+    return env, s, step(s, jnp.full((2, 4), 0.7))
+
+
+@pytest.mark.parametrize("carry", [True, False])
+def test_isi_carries_over_the_reset_and_only_the_arm_resets(carry):
+    env, before, after = _stepped_to_episode_end(carry)
+    assert np.all(np.asarray(after.done) == 1.0)  # the time limit ended both episodes
+    # The arm is reset (hanging at rest), the clock restarts, in both envs.
+    np.testing.assert_allclose(np.asarray(after.pipeline_state.qpos), 0.0, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(after.pipeline_state.qvel), 0.0, atol=1e-6)
+    assert np.all(np.asarray(after.info["t"]) == 0)
+    # Env 0's ISI runs on (7 - 1 decisions left) with the ISI flag up; env 1 starts with a target: no leak.
+    left = np.asarray(after.info["isi_left"])
+    assert left.tolist() == ([6, 0] if carry else [0, 0])
+    assert np.asarray(after.obs)[:, 36].tolist() == ([1.0, 0.0] if carry else [0.0, 0.0])
+    # The targets are the fresh episode's draws (OnEpisodeBegin redraws active and next).
+    assert np.all(np.asarray(after.info["active"]) != np.asarray(after.info["next"]))
+
+
+def test_carried_isi_blocks_touches_then_the_next_target_appears():
+    """A touch radius that covers the rest position: a carried ISI blocks the touch until it ends."""
+    env = envs.make("sequential_reacher", "paper", episode_length=5, isi=4 * 8, touch_radius=10.0)
+    w = wrap_for_training(env, 1)
+    s = jax.jit(w.reset)(jax.random.split(jax.random.PRNGKey(0), 1))
+    step = jax.jit(w.step)
+    touched, isi = [], []
+    for _ in range(15):
+        s = step(s, jnp.zeros((1, 4)))
+        touched.append(float(s.metrics["touched"][0]))
+        isi.append(float(s.obs[0, 36]))
+    # Touch at decision 1, ISI for 8 decisions (across the reset after decision 5), touch again at decision 10.
+    assert touched == [1.0] + [0.0] * 8 + [1.0] + [0.0] * 5
+    assert isi[:8] == [1.0] * 8 and isi[8] == 0.0
+
+
+# --------------------------------------------------------------------------------------------- hand obs
+def test_constant_hand_observation_is_the_forearm_frame_offset():
+    true_env = envs.make("sequential_reacher", "paper")
+    const_env = envs.make("sequential_reacher", "unity")
+    action = jnp.asarray([0.9, -0.4, 0.6, 0.8])
+    for e in (true_env, const_env):
+        s = e.reset(jax.random.PRNGKey(0))
+        for _ in range(5):
+            s = jax.jit(e.step)(s, action)
+        hand = np.asarray(e.hand_position(s))
+        if e is true_env:
+            np.testing.assert_allclose(np.asarray(s.obs[29:32]), hand, atol=1e-6)
+        else:
+            local = np.asarray(e.mj_model.site_pos[e.mj_model.site("hand").id])
+            np.testing.assert_allclose(np.asarray(s.obs[29:32]), local, atol=1e-6)
+            assert np.linalg.norm(hand - local) > 1.0  # the arm moved, the observation did not
+
+
+# --------------------------------------------------------------------------------------------- onset gating
+def test_gating_waits_for_min_lesson_length_episodes_and_each_env_switches_at_its_episode_start():
+    h = Hyper.create(onset=0.0, penalty=0.5, onset_gating=1.0, min_lesson_length=100.0)
+    current = jnp.asarray([0.0, 0.0, 0.0], jnp.float32)
+    starting = jnp.asarray([True, False, True])
+    # Fewer than 100 finished episodes: no env switches, even at its episode start.
+    np.testing.assert_array_equal(penalty_coefficients(current, starting, 10**6, 99, h), [0.0, 0.0, 0.0])
+    # From 100 on, only envs at an episode start take the new value; the others keep theirs.
+    np.testing.assert_array_equal(penalty_coefficients(current, starting, 10**6, 100, h), [0.5, 0.0, 0.5])
+    # The onset (in learner steps) still has to be reached.
+    late = h.replace(onset=jnp.float32(2e6))
+    np.testing.assert_array_equal(penalty_coefficients(current, starting, 10**6, 500, late), [0.0, 0.0, 0.0])
+    # Ungated: every env, at once, from the onset.
+    free = h.replace(onset_gating=jnp.float32(0.0))
+    np.testing.assert_array_equal(penalty_coefficients(current, starting, 0, 0, free), [0.5, 0.5, 0.5])
+
+
+def test_gated_onset_zero_on_a_tiny_run():
+    """4 envs x 8-decision episodes, 32-decision rollouts: 16 episodes per update. Gated onset 0 with
+    min_lesson_length 40 starts lesson 2 in update 3 (40 episodes end at decision 80); ungated in update 1."""
+    cfg, h = preset("tiny", total_steps=4 * 128, env_overrides=(("episode_length", 8),))
+    h = h.replace(onset=jnp.float32(0.0), min_lesson_length=jnp.float32(40.0))
+    learners = sweep.grid(h, [0], onset_gating=[0.0, 1.0])
+    res = sweep.run(cfg, learners, None, progress=False)
+    lesson = res.metrics["lesson"]
+    assert lesson[0].tolist() == [2.0, 2.0, 2.0, 2.0]
+    assert lesson[1].tolist() == [1.0, 1.0, 2.0, 2.0]
+    # Before the switch the gated learner pays nothing for moving.
+    assert res.metrics["penalty_coef"][1, :2].tolist() == [0.0, 0.0]
+
+
+# --------------------------------------------------------------------------------------------- traced = static
+@pytest.fixture(scope="module")
+def traced_vs_static():
+    over = (("episode_length", 40), ("touch_radius", 9.5), ("isi", 30))
+    out = {}
+    for name, env_preset, cond in (("static", "unity", {}), ("traced", "paper", {"env_preset": "unity"})):
+        cfg, h = preset("tiny", total_steps=3 * 128, env_preset=env_preset, env_overrides=over)
+        learners = sweep.from_conditions(h.replace(onset=jnp.float32(0.0)), [0, 1], [dict(name="x", **cond)],
+                                         config=cfg)
+        out[name] = sweep.run(cfg, learners, None, progress=False).metrics
+    return out
+
+
+def test_a_learner_with_traced_env_fields_equals_the_static_program(traced_vs_static):
+    a, b = traced_vs_static["static"], traced_vs_static["traced"]
+    assert set(a) == set(b)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert np.nansum(a["touches"]) > 0  # the comparison covers touches and the ISI
+
+
+def test_conditions_with_env_fields_validate():
+    cfg, h = preset("tiny")
+    with pytest.raises(ValueError, match="episode_length.*cannot vary per learner"):
+        sweep.from_conditions(h, [0], [{"name": "x", "env": {"episode_length": 3}}], config=cfg)
+    with pytest.raises(ValueError, match="hand_obs must be one of true, constant"):
+        sweep.from_conditions(h, [0], [{"name": "x", "env": {"hand_obs": "sometimes"}}], config=cfg)
+    learners = sweep.from_conditions(h, [0, 1], [{"name": "a", "env_preset": "unity"}, {"name": "b"}], config=cfg)
+    # Every learner carries every traced field; the condition without env fields gets the static config's.
+    assert learners.hyper.env["isi"].tolist() == [833.0, 833.0, 4167.0, 4167.0]
+    assert learners.hyper.env["hand_obs"].tolist() == [1.0, 1.0, 0.0, 0.0]
+    again = sweep.Learners.from_json(json.loads(json.dumps(learners.to_json())))
+    assert again.hyper.env["isi"].tolist() == learners.hyper.env["isi"].tolist()
+
+
+# --------------------------------------------------------------------------------------------- calibration
+# Measured with sra.calibrate (seed 0; random: 16 envs x 2 episodes, scripted: 4 envs x 2 episodes), per episode:
+# (return, touches, penalty). A preset that drifts from these values fails here.
+CALIBRATION = {
+    ("paper", "random"): (-0.927, 0.375, 1.198),
+    ("paper", "scripted"): (0.641, 1.0, 0.282),
+    ("unity", "random"): (-0.792, 0.5625, 1.198),
+    ("unity", "scripted"): (3.55, 4.5, 0.430),
+    ("realtime", "random"): (0.227, 0.719, 0.299),
+    ("realtime", "scripted"): (10.16, 11.625, 0.204),
+}
+
+
+@pytest.mark.parametrize("preset_name", ["paper", "unity", "realtime"])
+def test_calibration_of_each_preset(preset_name):
+    from sra.calibrate import FIDELITY_RANDOM, calibrate
+    for policy, n_envs in (("random", 16), ("scripted", 4)):
+        c = calibrate(preset_name, policy, envs_=n_envs, episodes=2)
+        want = CALIBRATION[(preset_name, policy)]
+        assert (c.ret, c.touches, c.penalty) == pytest.approx(want, rel=0.02, abs=0.01), (policy, c)
+    # Against FIDELITY.md's random-policy table (one 32-env episode there; seed noise ~0.2 touches).
+    fid = {"paper": "isi 4167, penalty per physics step", "unity": "isi 833, penalty per physics step",
+           "realtime": "realtime"}[preset_name]
+    ret, touches, penalty = FIDELITY_RANDOM[fid]
+    c = calibrate(preset_name, "random", envs_=16, episodes=2)
+    assert c.penalty == pytest.approx(penalty, rel=0.1) and abs(c.touches - touches) < 0.4
+    assert abs(c.ret - ret) < 0.35
+    # Standing still scores 0 under every preset: the trap a penalised learner can fall into.
+    still = calibrate(preset_name, "still", envs_=2, episodes=1)
+    assert still.ret == 0.0 and still.touches == 0.0
+
+
+# --------------------------------------------------------------------------------------------- old runs
+def test_an_old_results_directory_loads_with_its_old_values():
+    spec = json.load(open(os.path.join(ROOT, "results", "critical_period_cpu", "config.json")))
+    cfg = Config.from_json(spec["config"])
+    v = cfg.env_values()
+    assert (cfg.env_preset, v["isi"], v["move_penalty_per"], v["isi_carry_over"]) == ("realtime", 250, "decision",
+                                                                                       False)
+    unity = Config.from_json(json.load(open(os.path.join(ROOT, "results", "critical_period_unity_cpu",
+                                                         "config.json")))["config"])
+    assert (unity.env_values()["isi"], unity.env_values()["move_penalty_per"]) == (42, "physics_step")
+    assert Config.from_json(cfg.to_json()) == cfg  # a new config.json round-trips without the legacy mapping
+    from sra.analysis import load_run
+    from sra.analysis.report import _env_values
+    run = load_run(os.path.join(ROOT, "results", "critical_period_cpu"))
+    assert "isi 250" in _env_values(run.config) and "before the presets were renamed" in _env_values(run.config)
