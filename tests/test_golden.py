@@ -1,0 +1,39 @@
+"""Golden runs: the first updates' metrics of small runs of every env equal those recorded before the
+task-agnostic redesign (tests/golden/make_golden.py wrote them with the code of 2026-12-15, which reproduced the
+session-start code bit for bit). Same keys -> same numbers; renamed metrics are compared under their new names.
+
+On the machine that recorded them the numbers are identical; the tolerance only absorbs XLA:CPU code generation
+on other processors."""
+
+import os
+
+import numpy as np
+import pytest
+
+from golden.make_golden import CASES, run_case  # tests/golden (pytest puts tests/ on sys.path)
+
+GOLDEN = os.path.join(os.path.dirname(os.path.abspath(__file__)), "golden", "first_updates.npz")
+RENAMED = {"range_shoulder": "range_proximal", "range_elbow": "range_distal"}
+
+
+@pytest.fixture(scope="module")
+def golden():
+    with np.load(GOLDEN) as npz:
+        return {k: npz[k] for k in npz.files}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_first_updates_match_the_recorded_run(golden, case):
+    got = run_case(case)
+    want = {k.split("/", 1)[1]: v for k, v in golden.items() if k.startswith(case + "/")}
+    assert want, f"no golden data for {case}"
+    compared = 0
+    for key, value in want.items():
+        key = RENAMED.get(key, key)
+        if key not in got:
+            continue  # a metric the redesign dropped (e.g. the walker's always-zero reacher metrics)
+        np.testing.assert_allclose(got[key], value, rtol=2e-4, atol=2e-6, equal_nan=True, err_msg=f"{case}/{key}")
+        compared += 1
+    for key in ("return", "policy_loss", "value_loss", "learner_steps"):
+        assert key in got, key
+    assert compared >= 15
