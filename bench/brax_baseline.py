@@ -116,7 +116,7 @@ def brax_kwargs(config: sra_config.Config, hyper: sra_config.Hyper) -> Dict:
         num_envs=config.num_envs, unroll_length=unroll, batch_size=config.minibatch_size // unroll,
         num_minibatches=config.num_minibatches, num_updates_per_batch=config.num_epochs,
         episode_length=env_cfg.episode_length, wrap_env_fn=_wrap_env_fn,
-        learning_rate=float(h.learning_rate), entropy_cost=float(h.entropy), discounting=float(h.gamma),
+        learning_rate=float(h.learning_rate), entropy_cost=float(h.entropy_coef), discounting=float(h.gamma),
         gae_lambda=float(h.gae_lambda), clipping_epsilon=float(h.clip_eps),
         clipping_epsilon_value=float(h.clip_eps),
         vf_loss_coefficient=2.0 * float(h.value_coef),  # brax's value loss carries an extra factor 0.5

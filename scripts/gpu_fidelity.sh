@@ -3,7 +3,7 @@
 # each later call (on the same warm machine, which keeps runs/) resumes from the newest checkpoint; SIGTERM before
 # the call's deadline makes the run finish its chunk and checkpoint. When the run is complete the call splits it
 # into one run directory per group and returns them (no checkpoints) as tarballs.
-#   SEEDS=20 bash scripts/gpu_fidelity.sh        (carry .whl; EXTRA="--groups paper,unity" for a subset)
+#   SEEDS=20 bash scripts/gpu_fidelity.sh        (carry .whl; EXTRA="--option groups=paper,unity" for a subset)
 #   -> $OUT/log.txt, $OUT/gpu.txt, $OUT/mem.txt; once done $OUT/fidelity_map.tgz and $OUT/fidelity_rest.tgz
 #   locally: tar xzf ... -C results && python -m sra.analysis results/fidelity_<group> (or python -m sweeps.fidelity)
 set -o pipefail

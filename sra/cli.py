@@ -1,11 +1,17 @@
-"""What `train.py` does with its flags: build Config, Hyper and the learner table, then `sweep.run`."""
+"""The command line of `train.py` / `sra-train`: flags -> Config, Hyper and the learner table -> `sweep.run`.
+
+`main(argv)` parses and runs; `parser()` is the argparse parser (with every flag documented). Studies come from
+the registry of `sra.study` (train.py imports `sweeps`, which registers them; an installed sra loads the
+`sra.studies` entry points).
+"""
 
 from __future__ import annotations
 
+import argparse
 import datetime
-import inspect
 import os
-from typing import Callable, List, Optional
+import sys
+from typing import Callable, Dict, List, Optional
 
 import numpy as np
 
@@ -60,7 +66,140 @@ def parse_float_list(text: str, flag: str, integer: bool = False) -> List[float]
     return values
 
 
-def _config_from_args(args, parse_value: Callable, default_preset: str, study_config=None) -> Config:
+def _steps(text: str) -> int:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of steps: {text!r} (e.g. 6e6 or 400000)") from None
+    if value < 0 or value != int(value):
+        raise argparse.ArgumentTypeError(f"steps must be a non-negative integer, got {text!r}")
+    return int(value)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+DESCRIPTION = """Train the critical-period reacher with PPO: one run, many seeds, or a whole sweep as one program.
+
+    train.py                                   # the paper's agent, a CPU-sized budget
+    train.py --preset mlagents --steps 6e6 --seeds 5 --onset 4e5
+    train.py --sweep critical_period --seeds 20
+    train.py --sweep fidelity --seeds 20          # FIDELITY.md's hypotheses + the fine onset map (GPU)
+    train.py --env goal_reacher --goals sagg      # goal-conditioned arm, SAGG-RIAC goals
+    train.py --sweep sagg_reacher --seeds 10      # SAGG vs uniform vs fixed targets vs McSAGG
+    train.py --env walker                         # the quadruped walks on joint targets (its defaults: brax PPO)
+    train.py --sweep sagg_walker                  # the same four conditions with motor primitives (GPU)
+    train.py --resume runs/<dir>
+"""
+
+
+def parser(studies: Optional[Dict] = None) -> argparse.ArgumentParser:
+    from sra import envs
+    from sra import study as study_registry
+    from sra.config import PRESETS
+
+    names = sorted(studies) if studies is not None else list(study_registry.names())
+    p = argparse.ArgumentParser(prog=os.path.basename(sys.argv[0]) or "train.py", description=DESCRIPTION,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    g = p.add_argument_group("what to train")
+    g.add_argument("--env", default="sequential_reacher", help=f"env name; one of: {', '.join(envs.names())}")
+    g.add_argument("--env-preset", default="paper", help="env preset: 'paper' (the paper's text in the "
+                   "original's units: ISI 250 frames = 4167 physics steps), 'unity' (the public code: ISI 833, "
+                   "constant hand observation) or 'realtime' (ISI 250 physics steps, sra's values before "
+                   "2026-12-15)")
+    g.add_argument("--env-set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="override an env config field, e.g. --env-set isi=833 --env-set sequence=0,1,2,3 "
+                        "(repeatable)")
+    g.add_argument("--preset", default=None, help=f"learner preset; one of: {', '.join(PRESETS)}. Default: the "
+                   "env's own ('cpu' for the arm: the paper's learner on a budget a 2-core CPU trains in minutes; "
+                   "'brax' for the walker); 'mlagents' is the paper's full setup (6M steps); a sweep brings its own")
+    g.add_argument("--sweep", default=None, help=f"run a study from sweeps/: {', '.join(names)}")
+    g.add_argument("--grid", action="append", default=[], metavar="FIELD=VALUES",
+                   help="sweeps: an axis over a traced field (a Hyper field, or env.<field>), values as a list "
+                        "'a,b,c' or a range 'START:STOP:STEP'; replaces the study's axis of that name (repeatable)")
+    g.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                   help="sweeps: a study's own option (e.g. --option groups=paper,unity for fidelity)")
+    g.add_argument("--groups", default=None, help=argparse.SUPPRESS)  # = --option groups=...
+    g.add_argument("--goals", default=None, help="goal sampler for goal-conditioned envs (--env goal_reacher): "
+                   "sagg | riac | uniform | fixed (the paper's four targets); 'switch' lets each learner's "
+                   "traced Hyper.goal_sampler pick sagg/uniform/fixed (the sagg_reacher sweep uses it)")
+    g.add_argument("--maturation", action="store_true", help="McSAGG's maturational clock: joint command "
+                   "ranges open with competence progress, proximal before distal (needs --goals)")
+    g = p.add_argument_group("budget and sizes")
+    g.add_argument("--steps", type=_steps, default=None, help="learner steps (decisions summed over a "
+                   "learner's envs, as ML-Agents counts them); default: the preset's")
+    g.add_argument("--envs-per-learner", type=_positive_int, default=None, help="parallel envs per learner "
+                   "(paper: 20)")
+    g.add_argument("--rollout-length", type=_positive_int, default=None, help="decisions per env per update")
+    g.add_argument("--minibatch-size", type=_positive_int, default=None, help="PPO minibatch size")
+    g.add_argument("--updates-per-chunk", type=_positive_int, default=None, help="updates per jitted chunk "
+                   "(progress and checkpoints happen between chunks)")
+    g = p.add_argument_group("learners (each a traced hyperparameter; several values = one batched program)")
+    g.add_argument("--seeds", default=None, help="number of seeds N (seeds 0..N-1) or a comma list, e.g. 3,7 "
+                   "(default 1; a sweep's own default for --sweep)")
+    g.add_argument("--seed", type=int, default=None, help="train the single seed S (same as --seeds S,); a "
+                   "learner's key is PRNGKey(seed) in every condition")
+    g.add_argument("--onset", type=_steps, default=400_000, help="learner step at which the movement penalty "
+                   "starts (lesson 2); default 400K, the paper's best condition")
+    g.add_argument("--onsets", default=None, help="sweeps: onsets as a list '0,4e5,8e5,2e6' or a range "
+                   "'START:STOP:STEP' (STOP excluded), e.g. 0:3000000:100000 (= --grid onset=...)")
+    g.add_argument("--entropy-coef", "--entropy", dest="entropy_coef", type=float, default=5e-3,
+                   help="entropy coefficient β (paper: 0 or 5e-3)")
+    g.add_argument("--entropy-coefs", "--entropies", dest="entropy_coefs", default=None,
+                   help="sweeps: comma list of entropy coefficients β (= --grid entropy_coef=...)")
+    g.add_argument("--penalty", type=float, default=None, help="movement-penalty coefficient in lesson 2 "
+                   "(default 1e-3)")
+    g.add_argument("--onset-gating", action="store_true", help="the onset as ML-Agents 0.17 applied it: the "
+                   "lesson changes only after 100 finished episodes, and each env takes the penalty at its next "
+                   "episode start")
+    g.add_argument("--lr", type=float, default=None, help="initial learning rate (default 3e-4)")
+    g = p.add_argument_group("output")
+    g.add_argument("--out", default=None, help="run directory (default runs/<name>-<timestamp>)")
+    g.add_argument("--checkpoint-every", type=_steps, default=None, help="learner steps between checkpoints "
+                   "(default: about 10 per run); a checkpoint is always written at the end")
+    g.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its newest "
+                   "checkpoint (its config.json wins over other flags)")
+    g.add_argument("--log-format", default="csv", choices=("csv", "jsonl", "both"), help="per-update files")
+    g.add_argument("--tensorboard", action="store_true", help="also write TensorBoard scalars")
+    g.add_argument("--no-progress", action="store_true", help="plain lines instead of a progress bar")
+    g.add_argument("--no-analysis", action="store_true", help="skip the REPORT.md/figures after a sweep")
+    g.add_argument("--stop-after", type=_positive_int, default=None, help=argparse.SUPPRESS)
+    return p
+
+
+def parse_value(text: str):
+    """An --env-set value: int, float, a comma tuple, true/false, else the string."""
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    if "," in text:
+        return tuple(parse_value(t) for t in text.split(",") if t)
+    if text.lower() in ("true", "false"):
+        return text.lower() == "true"
+    return text
+
+
+def main(argv=None) -> int:
+    """Parse `argv` (default sys.argv[1:]) and run; returns the exit status (2 for a usage error)."""
+    args = parser().parse_args(argv)
+    try:
+        return run(args)
+    except (ValueError, UsageError) as e:
+        print(f"{parser().prog}: error: {e}", file=sys.stderr)
+        return 2
+
+
+def _config_from_args(args, default_preset: str, study_config=None) -> Config:
+    from sra import envs
     overrides = {"env": args.env, "env_preset": args.env_preset}
     study_config = dict(study_config or {})
     env_overrides = list(study_config.pop("env_overrides", ()))
@@ -71,6 +210,11 @@ def _config_from_args(args, parse_value: Callable, default_preset: str, study_co
         env_overrides.append((k.strip(), parse_value(v.strip())))
     if env_overrides:
         overrides["env_overrides"] = tuple(env_overrides)
+    env_name = study_config.get("env", args.env)
+    learner = envs.learner_defaults(env_name) if not getattr(args, "sweep", None) else {}
+    env_preset = learner.pop("preset", None)
+    if args.preset is None:  # the env's learner defaults, unless a flag says otherwise
+        overrides.update(learner)
     for flag, field in (("steps", "total_steps"), ("envs_per_learner", "num_envs"),
                         ("rollout_length", "rollout_length"), ("minibatch_size", "minibatch_size"),
                         ("updates_per_chunk", "updates_per_chunk"), ("goals", "goals")):
@@ -80,96 +224,91 @@ def _config_from_args(args, parse_value: Callable, default_preset: str, study_co
     if getattr(args, "maturation", False):
         overrides["maturation"] = True
     overrides.update(study_config)  # what a study compares (its env, its samplers) is not a flag's to change
-    return preset(args.preset or default_preset, **overrides)
+    return preset(args.preset or env_preset or default_preset, **overrides)
 
 
-def _study(name):
-    from sweeps import SWEEPS
-    if name not in SWEEPS:
-        raise UsageError(f"unknown sweep {name!r}; valid sweeps: {', '.join(SWEEPS)}")
-    return SWEEPS[name]
+def _key_values(items, flag: str) -> Dict[str, str]:
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise UsageError(f"{flag} expects KEY=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
 
 
-def _analyser(study) -> Callable:
-    """The study's own analysis (`analyse(run_dir) -> report path`), else the critical-period one."""
-    if getattr(study, "analyse", None) is not None:
-        return study.analyse
-    from sra import analysis
-    return analysis.analyse
-
-
-def main(args, parse_value: Callable) -> int:
+def run(args) -> int:
+    from sra import study as study_registry
     if getattr(args, "seed", None) is not None:
         if args.seed < 0:
             raise UsageError(f"--seed must be >= 0, got {args.seed}")
         args.seeds = f"{args.seed},"
     if args.resume:
         return _resume(args)
-    study = None
-    if args.sweep is not None:
-        study = _study(args.sweep)
-        if args.steps is None:
-            args.steps = study.DEFAULTS["steps"]
-    config, base = _config_from_args(args, parse_value, study.DEFAULTS["preset"] if study else "cpu",
-                                     study.DEFAULTS.get("config") if study else None)
-    base = base.replace(entropy=np.float32(args.entropy), penalty=np.float32(args.penalty),
-                        onset=np.float32(args.onset),
-                        onset_gating=np.float32(1.0 if getattr(args, "onset_gating", False) else 0.0))
+    study = study_registry.get(args.sweep) if args.sweep is not None else None
+    if study is not None and args.steps is None and args.preset is None:
+        args.steps = study.steps
+    config, base = _config_from_args(args, study.preset if study else "cpu", study.config if study else None)
+    penalty = args.penalty if args.penalty is not None else (study.penalty if study and study.penalty is not None
+                                                             else 1e-3)
+    base = base.replace(entropy_coef=np.float32(args.entropy_coef), penalty=np.float32(penalty),
+                        onset=np.float32(args.onset), onset_gating=np.float32(1.0 if args.onset_gating else 0.0))
     if args.lr is not None:
         base = base.replace(learning_rate=np.float32(args.lr))
+    grid = {k: parse_float_list(v, f"--grid {k}", integer=(k == "onset"))
+            for k, v in _key_values(args.grid, "--grid").items()}
+    if args.onsets:
+        grid["onset"] = parse_float_list(args.onsets, "--onsets", integer=True)
+    if args.entropy_coefs:
+        grid["entropy_coef"] = parse_float_list(args.entropy_coefs, "--entropy-coefs")
+    options = _key_values(args.option, "--option")
+    if args.groups:
+        options["groups"] = args.groups
 
     on_chunk = None
     if study is not None:
-        seeds = parse_seeds(args.seeds if args.seeds is not None else study.DEFAULTS["seeds"])
-        if hasattr(study, "learners"):  # a study with its own conditions
-            kwargs = {}
-            params = inspect.signature(study.learners).parameters
-            if "config" in params:
-                kwargs["config"] = config
-            if "groups" in params and getattr(args, "groups", None):
-                kwargs["groups"] = [g.strip() for g in args.groups.split(",") if g.strip()]
-            learners = study.learners(base, seeds, **kwargs)
-        else:
-            onsets = (parse_float_list(args.onsets, "--onsets", integer=True) if args.onsets
-                      else list(study.DEFAULTS["onsets"]))
-            entropies = (parse_float_list(args.entropies, "--entropies") if args.entropies
-                         else list(study.DEFAULTS["entropies"]))
-            learners = sweep.grid(base, seeds, **study.axes(onsets, entropies))
-        name = study.NAME
+        seeds = parse_seeds(args.seeds if args.seeds is not None else study.seeds)
+        learners = study.learners(base, seeds, config, grid=grid, options=options)
+        name = study.name
     else:
-        if args.onsets or args.entropies:
-            axes = {}
-            if args.onsets:
-                axes["onset"] = parse_float_list(args.onsets, "--onsets", integer=True)
-            if args.entropies:
-                axes["entropy"] = parse_float_list(args.entropies, "--entropies")
-            learners = sweep.grid(base, parse_seeds(args.seeds or "1"), **axes)
-        else:
-            learners = sweep.grid(base, parse_seeds(args.seeds or "1"))
+        if options:
+            raise UsageError(f"--option {sorted(options)} needs --sweep (a study's own options)")
+        learners = sweep.grid(base, parse_seeds(args.seeds or "1"), **grid)
+        if not grid:
             learners.conditions[0]["name"] = sweep.condition_name(
-                {"onset": args.onset, "entropy": args.entropy})
+                {"onset": args.onset, "entropy_coef": args.entropy_coef})
         name = config.env
     run_dir = args.out or os.path.join(
         "runs", f"{name}-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}")
     every = args.checkpoint_every or max(config.buffer_size, config.total_steps // 10)
     _describe(config, learners, run_dir)
-    if study is not None and hasattr(study, "on_chunk"):
+    if study is not None and study.on_chunk is not None:
         on_chunk = study.on_chunk(config, learners, run_dir)
     result = sweep.run(config, learners, run_dir, checkpoint_every=every, stop_after_updates=args.stop_after,
-                       progress="lines" if args.no_progress else "bar", log_format=args.log_format, tensorboard=args.tensorboard,
-                       extra={"sweep": study.NAME if study else None}, on_chunk=on_chunk)
+                       progress="lines" if args.no_progress else "bar", log_format=args.log_format,
+                       tensorboard=args.tensorboard, extra={"sweep": study.name if study else None},
+                       on_chunk=on_chunk)
     return _finish(result, analyse=_analyser(study) if study is not None and not args.no_analysis else None)
 
 
+def _analyser(study) -> Optional[Callable]:
+    """The study's own analysis (`analyse(run_dir) -> report path`), else the critical-period one."""
+    if study.analyse is not None:
+        return study.analyse
+    from sra import analysis
+    return analysis.analyse
+
+
 def _resume(args) -> int:
+    from sra import study as study_registry
     run_dir = args.resume
     spec = ckpt.read_json(os.path.join(run_dir, "config.json"))
     config = Config.from_json(spec["config"])
     learners = sweep.Learners.from_json(spec["learners"])
     every = args.checkpoint_every or max(config.buffer_size, config.total_steps // 10)
     print(f"resuming {run_dir}: {learners.size} learner(s), {config.total_steps:,} steps each")
-    study = _study(spec["sweep"]) if spec.get("sweep") else None
-    on_chunk = study.on_chunk(config, learners, run_dir) if study is not None and hasattr(study, "on_chunk") else None
+    study = study_registry.get(spec["sweep"]) if spec.get("sweep") else None
+    on_chunk = study.on_chunk(config, learners, run_dir) if study is not None and study.on_chunk else None
     result = sweep.run(config, learners, run_dir, resume=True, checkpoint_every=every,
                        stop_after_updates=args.stop_after, progress="lines" if args.no_progress else "bar",
                        log_format=args.log_format, tensorboard=args.tensorboard, on_chunk=on_chunk)

@@ -208,9 +208,9 @@ class Hyper:
     clip_eps: jax.Array = 0.2
     """Initial PPO epsilon, decayed linearly to clip_eps_end [ML-Agents]."""
     clip_eps_end: jax.Array = 0.1
-    entropy: jax.Array = 5e-3
-    """Initial entropy coefficient beta, decayed linearly to entropy_end [ML-Agents default 5e-3]."""
-    entropy_end: jax.Array = 1e-5
+    entropy_coef: jax.Array = 5e-3
+    """Initial entropy coefficient β, decayed linearly to entropy_coef_end [ML-Agents default 5e-3]."""
+    entropy_coef_end: jax.Array = 1e-5
     gamma: jax.Array = 0.995
     gae_lambda: jax.Array = 0.95
     value_coef: jax.Array = 0.5
@@ -236,7 +236,7 @@ class Hyper:
     """SAGG mode 3: a region by interest, a goal near its lowest-competence outcome [spec: 0.1]."""
     goal_sigma: jax.Array = 0.1
     """Mode 3's sigma as a fraction of the box's range [spec: 0.1]."""
-    # Maturational clock (Config.maturation); sra.goals.MaturationParams.
+    # Maturational clock (Config.maturation); sra.curricula.maturation_params.
     maturation: jax.Array = 1.0
     """1: the clock limits this learner's joint ranges; 0: the clock runs but every joint keeps its full range
     (so McSAGG and SAGG learners share one program)."""
@@ -246,9 +246,10 @@ class Hyper:
     """lambda: psi grows by min(maxinc, lambda x competence progress) per update while the progress is > 0."""
     mat_maxinc: jax.Array = 0.01
     """Largest growth of psi per update."""
-    mat_rate_shoulder: jax.Array = 2.0
-    """Proximo-distal opening rates: r_i(psi) = clip(k_i psi, r_min, 1), k_shoulder > k_elbow."""
-    mat_rate_elbow: jax.Array = 1.0
+    mat_rate_proximal: jax.Array = 2.0
+    """Proximo-distal opening rates: r_i(psi) = clip(k_i psi, r_min, 1), k_proximal > k_distal (the arm's
+    shoulder and elbow, the walker's hips and knees)."""
+    mat_rate_distal: jax.Array = 1.0
     mat_r_min: jax.Array = 0.0
     """Smallest command range of any joint (fraction of the full range)."""
     env: Dict[str, jax.Array] = struct.field(default_factory=dict)
@@ -258,6 +259,7 @@ class Hyper:
 
     @classmethod
     def create(cls, **kwargs) -> "Hyper":
+        kwargs = {HYPER_ALIASES.get(k, k): v for k, v in kwargs.items()}
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(kwargs) - names)
         if unknown:
@@ -273,14 +275,14 @@ class Hyper:
         return out
 
 
+HYPER_ALIASES = {"entropy": "entropy_coef", "entropy_end": "entropy_coef_end",
+                 "mat_rate_shoulder": "mat_rate_proximal", "mat_rate_elbow": "mat_rate_distal"}
+"""Names the Hyper fields had before 2026-12-15 (run directories written then still load)."""
+
+
 def scalar_fields() -> Tuple[str, ...]:
     """Hyper's float fields (every field but the `env` dict)."""
     return tuple(f.name for f in dataclasses.fields(Hyper) if f.name != "env")
-
-
-def stack(hypers) -> Hyper:
-    """Stack a list of Hyper into one with a leading axis (for vmap)."""
-    return jax.tree.map(lambda *xs: jnp.stack(xs), *hypers)
 
 
 # Presets: (Config overrides, Hyper overrides).

@@ -191,12 +191,12 @@ def schedules(config: Config, hyper: Hyper, learner_steps) -> Dict[str, jax.Arra
     if config.schedule == "constant":
         zero = jnp.zeros_like(jnp.asarray(learner_steps, jnp.float32))
         return {"learning_rate": hyper.learning_rate + zero, "clip_eps": hyper.clip_eps + zero,
-                "entropy_coef": hyper.entropy + zero}
+                "entropy_coef_now": hyper.entropy_coef + zero}
     n = config.schedule_steps
     return {
         "learning_rate": optax.linear_schedule(hyper.learning_rate, 1e-10, n)(learner_steps),
         "clip_eps": optax.linear_schedule(hyper.clip_eps, hyper.clip_eps_end, n)(learner_steps),
-        "entropy_coef": optax.linear_schedule(hyper.entropy, hyper.entropy_end, n)(learner_steps),
+        "entropy_coef_now": optax.linear_schedule(hyper.entropy_coef, hyper.entropy_coef_end, n)(learner_steps),
     }
 
 
@@ -239,7 +239,7 @@ def update(nets: Networks, learner: Learner, batch: Batch, hyper: Hyper, learner
     n_mb = cfg.num_minibatches
 
     def minibatch_step(learner: Learner, mb: Batch):
-        grads, stats = grad_fn(learner.params, nets, learner, mb, sched["clip_eps"], sched["entropy_coef"],
+        grads, stats = grad_fn(learner.params, nets, learner, mb, sched["clip_eps"], sched["entropy_coef_now"],
                                hyper.value_coef)
         direction, opt_state = nets.optimizer.update(grads, learner.opt_state, learner.params)
         params = optax.apply_updates(learner.params, jax.tree.map(lambda d: -lr * d, direction))

@@ -34,7 +34,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from sra import checkpoint as ckpt
-from sra.config import Config, Hyper, scalar_fields
+from sra.config import HYPER_ALIASES, Config, Hyper, scalar_fields
 from sra.logging import MetricsLog, Progress
 from sra.loop import cached_trainer, check_hyper
 
@@ -62,7 +62,7 @@ class Learners:
     def table(self) -> Dict[str, np.ndarray]:
         h = jax.device_get(self.hyper)
         out = {"condition": self.condition.astype(np.int32), "seed": self.seed.astype(np.int32),
-               "onset": np.asarray(h.onset, np.float64), "entropy": np.asarray(h.entropy, np.float64),
+               "onset": np.asarray(h.onset, np.float64), "entropy_coef": np.asarray(h.entropy_coef, np.float64),
                "penalty": np.asarray(h.penalty, np.float64)}
         out.update({f"env_{k}": np.broadcast_to(np.asarray(v, np.float64), (self.size,)).copy()
                     for k, v in h.env.items()})
@@ -75,7 +75,7 @@ class Learners:
     @classmethod
     def from_json(cls, data: Dict[str, Any]) -> "Learners":
         n = len(data["seed"])
-        hyper = dict(data["hyper"])
+        hyper = {HYPER_ALIASES.get(k, k): v for k, v in data["hyper"].items()}
         env = {k: jnp.asarray(v, jnp.float32) for k, v in dict(hyper.pop("env", None) or {}).items()}
         values = {k: jnp.asarray(v, jnp.float32) for k, v in hyper.items()}
         # Runs written before a Hyper field existed get its default for every learner.
@@ -101,8 +101,8 @@ def condition_name(values: Dict[str, Any]) -> str:
     for k, v in values.items():
         if k == "onset":
             parts.append(f"onset {_fmt_steps(v)}")
-        elif k == "entropy":
-            parts.append(f"beta={v:g}")
+        elif k == "entropy_coef":
+            parts.append(f"β={v:g}")
         elif k == "env" and isinstance(v, dict):
             parts.extend(f"{f}={x:g}" if isinstance(x, (int, float)) and not isinstance(x, bool) else f"{f}={x}"
                          for f, x in v.items())
@@ -131,6 +131,7 @@ def _set(base: Hyper, values: Dict[str, float]) -> Hyper:
 
 def grid(base: Hyper, seeds: Sequence[int], **axes: Sequence[float]) -> Learners:
     """All combinations of `axes` (Hyper field -> values) × `seeds`, condition-major."""
+    axes = {HYPER_ALIASES.get(k, k): v for k, v in axes.items()}
     names = set(scalar_fields())
     unknown = sorted(k for k in set(axes) - names if not k.startswith(ENV_AXIS))
     if unknown:
@@ -155,9 +156,6 @@ def grid(base: Hyper, seeds: Sequence[int], **axes: Sequence[float]) -> Learners
     return Learners(conditions, np.asarray(cond_idx, np.int32), np.asarray(seed_col, np.int64), stacked)
 
 
-def single(hyper: Hyper, seed: int) -> Learners:
-    return grid(hyper, [seed])
-
 
 def from_conditions(base: Hyper, seeds: Sequence[int], conditions: Sequence[Dict[str, Any]],
                     config: Optional[Config] = None) -> Learners:
@@ -177,7 +175,8 @@ def from_conditions(base: Hyper, seeds: Sequence[int], conditions: Sequence[Dict
                                  **{k: v for k, v in base.env.items()}})
     parts = []
     for c, env in zip(conditions, env_values):
-        values = {k: v for k, v in c.items() if k not in ("name", "env", "env_preset", "seeds", "group")}
+        values = {HYPER_ALIASES.get(k, k): v for k, v in c.items()
+                  if k not in ("name", "env", "env_preset", "seeds", "group")}
         values.update({ENV_AXIS + k: v for k, v in env.items()})
         part = grid(_set(base, values) if values else base, c.get("seeds", seeds))
         record = {k: v for k, v in c.items() if k not in ("name", "seeds")}

@@ -1,7 +1,5 @@
-"""Studies, one file each. A study is a module with `NAME`, `DESCRIPTION`, `DEFAULTS` and either `axes(...)` (a
-product grid of Hyper axes) or `learners(base, seeds)` (its own conditions); optionally `on_chunk(config, learners,
-run_dir)` (a hook run after every chunk) and `analyse(run_dir)` (its report)."""
+"""Studies, one file each: every module builds an `sra.study.Study` record and registers it (see sra/study.py and
+ARCHITECTURE.md). Importing this package registers them all; an installed sra finds them through the `sra.studies`
+entry points of pyproject.toml instead."""
 
-from sweeps import critical_period, fidelity, sagg_reacher, sagg_walker
-
-SWEEPS = {m.NAME: m for m in (critical_period, fidelity, sagg_reacher, sagg_walker)}
+from sweeps import critical_period, fidelity, sagg_reacher, sagg_walker  # noqa: F401  (each registers its study)

@@ -22,10 +22,10 @@ GPU (the time per update grows far slower than the learner count). Groups (one R
   weak_arm     paper, torque 25 (hypothesis 6)                    onsets x β 5e-3                   N/4
 
     python train.py --sweep fidelity                      # N = 20 seeds: 1,185 learners x 6M steps (GPU)
-    python train.py --sweep fidelity --seeds 2 --steps 20480 --preset tiny --groups paper,unity   # smoke
+    python train.py --sweep fidelity --seeds 2 --steps 20480 --preset tiny --option groups=paper,unity   # smoke
     python -m sweeps.fidelity RUN_DIR [--out results]     # split into one run directory per group + REPORTs
 
-`--groups` picks a subset. A learner's key is PRNGKey(seed) in every condition (common random numbers).
+`--option groups=a,b` picks a subset. A learner's key is PRNGKey(seed) in every condition (common random numbers).
 """
 
 from __future__ import annotations
@@ -35,20 +35,10 @@ import json
 import math
 import os
 import shutil
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Sequence
 
 import numpy as np
 
-NAME = "fidelity"
-DESCRIPTION = ("FIDELITY.md's hypotheses (paper, unity, no carry-over, constant hand, onset gating, penalty "
-               "economics, arm speed) and the fine onset map under the paper preset, x seeds, one program")
-DEFAULTS = {
-    "preset": "mlagents",   # the paper's learner
-    "steps": 6_000_000,
-    "seeds": 20,
-    "penalty": 1e-3,
-    "config": {"env": "sequential_reacher", "env_preset": "paper"},
-}
 PAPER_ONSETS = (0.0, 400_000.0, 800_000.0, 2_000_000.0)
 ENTROPIES = (0.0, 5e-3)
 MAP_ONSETS = tuple(float(x) for x in np.arange(0, 3_000_001, 100_000))
@@ -76,7 +66,7 @@ def _grid(group: str, onsets, entropies, seeds, **fields) -> List[Dict]:
     out = []
     for e in entropies:
         for o in onsets:
-            out.append({"group": group, "onset": float(o), "entropy": float(e), "seeds": list(seeds), **fields})
+            out.append({"group": group, "onset": float(o), "entropy_coef": float(e), "seeds": list(seeds), **fields})
     return out
 
 
@@ -116,13 +106,15 @@ def conditions(seeds: Sequence[int], groups: Sequence[str] = GROUPS) -> List[Dic
 
 def _name(c: Dict) -> str:
     from sra.analysis.io import format_beta, format_steps
-    return f"{c['group']}: onset {format_steps(c['onset'])}, β={format_beta(c['entropy'])}"
+    return f"{c['group']}: onset {format_steps(c['onset'])}, β={format_beta(c['entropy_coef'])}"
 
 
-def learners(base, seeds, config=None, groups: Optional[Sequence[str]] = None):
-    """The learner table for `sra.sweep.run` (config: the program's static Config, which encodes env values)."""
+def learners(base, seeds, config, options=None):
+    """The learner table for `sra.sweep.run` (config: the program's static Config, which encodes env values;
+    options: {'groups': 'paper,unity'} picks groups)."""
     from sra import sweep
-    return sweep.from_conditions(base, seeds, conditions(seeds, groups or GROUPS), config=config)
+    groups = [g.strip() for g in str((options or {}).get("groups") or ",".join(GROUPS)).split(",") if g.strip()]
+    return sweep.from_conditions(base, seeds, conditions(seeds, groups), config=config)
 
 
 # ------------------------------------------------------------------------------------------------- split
@@ -149,11 +141,11 @@ def split(run_dir: str, out_root: str, prefix: str = "fidelity_", analyse: bool 
     for g in groups:
         members = [i for i, c in enumerate(conds) if c.get("group") == g]
         if g == "map":
-            members = [i for i, c in enumerate(conds) if c.get("group") == "paper" and c["entropy"] == 5e-3] + members
+            members = [i for i, c in enumerate(conds) if c.get("group") == "paper" and c["entropy_coef"] == 5e-3] + members
         keep = np.flatnonzero(np.isin(cond_of, members))
         remap = {old: new for new, old in enumerate(members)}
         sub = {k: (v[keep] if v.ndim >= 1 and v.shape[0] == cond_of.shape[0] else v) for k, v in arrays.items()
-               if k in metrics or k in ("learner_steps", "condition", "seed", "onset", "entropy", "penalty")
+               if k in metrics or k in ("learner_steps", "condition", "seed", "onset", "entropy_coef", "penalty")
                or k.startswith("env_")}
         sub["condition"] = np.asarray([remap[int(i)] for i in cond_of[keep]], np.int32)
         d = os.path.join(out_root, prefix + g)
@@ -185,6 +177,30 @@ def _subset_learners(data: Dict, keep: np.ndarray, remap: Dict[int, int]) -> Dic
              for k, v in data["hyper"].items()}
     return {"conditions": [data["conditions"][old] for old in sorted(remap, key=remap.get)],
             "condition": [remap[data["condition"][i]] for i in keep], "seed": pick(data["seed"]), "hyper": hyper}
+
+
+def analyse(run_dir: str) -> str:
+    """Split the run into one directory per group beside it, each with its REPORT.md; returns the first report."""
+    out = split(run_dir, os.path.dirname(os.path.abspath(run_dir)), prefix=os.path.basename(os.path.normpath(run_dir)) + "_")
+    return os.path.join(next(iter(out.values())), "REPORT.md") if out else run_dir
+
+
+from sra.study import Study, register  # noqa: E402  (after the functions the record names)
+
+STUDY = register(Study(
+    name="fidelity",
+    description="FIDELITY.md's hypotheses (paper, unity, no carry-over, constant hand, onset gating, penalty "
+                "economics, arm speed) and the fine onset map under the paper preset, x seeds, one program",
+    preset="mlagents",  # the paper's learner
+    steps=6_000_000,
+    seeds=20,
+    penalty=1e-3,
+    config={"env": "sequential_reacher", "env_preset": "paper"},
+    conditions=learners,
+    options={"groups": f"comma list of groups (default all): {', '.join(GROUPS)}"},
+    analyse=analyse,
+    module="sweeps.fidelity",
+))
 
 
 def main(argv=None) -> int:

@@ -1,12 +1,12 @@
 """SAGG-RIAC vs uniform goals vs fixed targets vs McSAGG with motor primitives on the quadruped (Baranes & Oudeyer
 2013's locomotion experiment; `walker_primitives`).
 
-The conditions, the batched program and the per-chunk hook are `sweeps.sagg_reacher`'s (`Config.goals='switch'`,
+The conditions, the batched program and the per-chunk hook are those of `sweeps.sagg_reacher` (`sra.analysis.goals`) (`Config.goals='switch'`,
 traced `Hyper.goal_sampler` and `Hyper.maturation`: the study compiles once); only the env, the held-out goals and
 the 2-D figures differ. One decision is one 1-s primitive (24 oscillator parameters) from the rest posture, and its
 outcome is (forward displacement d m, heading change Δψ rad) in the box [−2, 2] × [−π, π], of which the reachable
 ellipse (semi-axes 1 m, 2 rad) covers π·1·2 / (4·2π) = 25%. McSAGG's clock opens the hips' command range before the
-knees' (the metrics' `range_shoulder` / `range_elbow` are hips / knees here).
+knees' (the metrics' `range_proximal` / `range_distal` are hips / knees here).
 
     python train.py --sweep sagg_walker --updates-per-chunk 5      # 4 conditions x 10 seeds, 2M attempts each (GPU)
     python train.py --sweep sagg_walker --seed 0 --steps 256 --preset tiny --updates-per-chunk 1   # a CPU smoke run
@@ -55,17 +55,7 @@ from typing import List, Optional
 
 import numpy as np
 
-from sweeps import sagg_reacher as R
-from sweeps.sagg_reacher import CONDITIONS, learners  # noqa: F401  (the study's conditions and learner table)
-
-NAME = "sagg_walker"
-DESCRIPTION = "SAGG-RIAC vs uniform goals vs fixed targets vs McSAGG with motor primitives on the quadruped, x seeds"
-DEFAULTS = {
-    "preset": "fast",           # 256 envs x 80-decision rollouts (one attempt per decision)
-    "steps": 2_000_000,         # attempts per learner: 98 updates, rounded up to whole chunks
-    "seeds": 10,
-    "config": {"env": "walker_primitives", "goals": "switch", "maturation": True, "goal_max_leaves": 256},
-}
+from sra.analysis import goals as GA
 FULL_STEPS = 2_000_000
 """Shorter runs (or fewer than 10 seeds per condition) are reported as smoke tests."""
 RADII = (0.2, 0.4, 0.6, 0.8)
@@ -95,7 +85,7 @@ def eval_goal_set(config) -> np.ndarray:
 
 def on_chunk(config, learners_table, run_dir: Optional[str]):
     """The per-chunk hook for `sra.sweep.run`: evaluation on the held-out goals, tree snapshots."""
-    return R.evaluation_hook(config, learners_table, run_dir, eval_goal_set(config))
+    return GA.evaluation_hook(config, learners_table, run_dir, eval_goal_set(config))
 
 
 # ---------------------------------------------------------------------------------------------- analysis
@@ -124,8 +114,8 @@ def analyse(run_dir: str) -> str:
     from sra import envs
     from sra.config import Config
 
-    spec, metrics, snaps = R._load(run_dir)
-    names, groups = R._by_condition(spec, metrics)
+    spec, metrics, snaps = GA.load_goal_run(run_dir)
+    names, groups = GA.by_condition(spec, metrics)
     x = np.asarray(metrics["learner_steps"], np.float64)
     config = Config.from_json(spec["config"])
     env = envs.make(config.env, config.env_preset, **config.env_kwargs())
@@ -133,14 +123,14 @@ def analyse(run_dir: str) -> str:
     lower, upper = np.asarray(wc.goal_lower, float), np.asarray(wc.goal_upper, float)
     chance = uniform_reachable_fraction(env)
     figures: List[str] = []
-    save = R._saver(run_dir, figures)
-    R._training_figures(save, x, metrics, groups, names, chance, "held-out error |goal − outcome|",
+    save = GA.saver(run_dir, figures)
+    GA.training_figures(save, x, metrics, groups, names, chance, "held-out error |goal − outcome|",
                         joints=("hips", "knees"))
 
     if snaps:
         targets = env.fixed_targets()
         rows = [n for n in ("SAGG-RIAC", "McSAGG") if n in groups and groups[n].any()]
-        times = R._snapshot_times(snaps)
+        times = GA.snapshot_times(snaps)
         fig, axs = plt.subplots(max(1, len(rows)), len(times), figsize=(3.8 * len(times), 4.6 * max(1, len(rows))),
                                 squeeze=False)
         for row, name in enumerate(rows):
@@ -148,7 +138,7 @@ def analyse(run_dir: str) -> str:
             for col, snap in enumerate(times):
                 ax = axs[row, col]
                 leaf = snap["is_leaf"][i]
-                R._draw_leaves(ax, snap["bounds"][i], leaf)
+                GA.draw_leaves(ax, snap["bounds"][i], leaf)
                 _goal_plane(ax, wc, lower, upper, targets, snap["test_goals"])
                 ax.set_title(f"{name} learner {i}: {int(snap['learner_steps']):,} steps, {int(leaf.sum())} leaves",
                              fontsize=8)
@@ -163,7 +153,7 @@ def analyse(run_dir: str) -> str:
         for row, name in enumerate(show):
             i = int(np.flatnonzero(groups[name])[0])
             for col, (key, cmap) in enumerate((("interest", "viridis"), ("mean_competence", "magma"))):
-                img = R._leaf_slice(last, i, (0, 1), None, None, last[key][i], lower=lower, upper=upper)
+                img = GA.leaf_slice(last, i, (0, 1), None, None, last[key][i], lower=lower, upper=upper)
                 ax = axs[row, col]
                 im = ax.imshow(img, origin="lower", extent=(lower[0], upper[0], lower[1], upper[1]), cmap=cmap)
                 _goal_plane(ax, wc, lower, upper, ellipse_color="w")
@@ -181,7 +171,7 @@ def analyse(run_dir: str) -> str:
 
 def uniform_reachable_fraction(env) -> float:
     """Fraction of the goal box inside `env.reachable` (Monte Carlo; π·1·2 / (4·2π) = 0.25 with the defaults)."""
-    return R._uniform_reachable_fraction(env.goal_lower.astype(float), env.goal_upper.astype(float),
+    return GA.uniform_reachable_fraction(env.goal_lower.astype(float), env.goal_upper.astype(float),
                                          inside=lambda p: np.asarray(env.reachable(p.astype(np.float32))))
 
 
@@ -196,7 +186,7 @@ def learning_lines(metrics, names, groups, snaps, standing: float, radius: float
     for name in names:
         if "eval_error" not in metrics:
             break
-        late = R._late(metrics["eval_error"][groups[name]])
+        late = GA.late_means(metrics["eval_error"][groups[name]])
         gain = 1.0 - np.nanmean(late) / standing
         gains.append(gain)
         reached = (f"; held-out goals within {radius:g} of their outcome at {int(snaps[-1]['learner_steps']):,} "
@@ -224,14 +214,32 @@ def render_report(spec, metrics, snaps, names, groups, env, chance, figures) -> 
              f"({wc.reach_displacement:g} m, {wc.reach_heading:g} rad); a uniform goal lands inside it with probability "
              f"{chance:.3f}. Held-out error: |goal − outcome| of one primitive from rest at "
              f"{len(test_goals)} fixed goals inside the ellipse; standing still scores {standing:.3f}.", ""]
-    lines += R.results_lines(
-        spec, metrics, names, groups, full_steps=FULL_STEPS, columns=R.TABLE_COLUMNS[:3],
+    lines += GA.results_lines(
+        spec, metrics, names, groups, full_steps=FULL_STEPS, columns=GA.TABLE_COLUMNS[:3],
         eval_line=lambda first, last: (
             f"- Held-out outcome error, all learners: first evaluation {first:.3f}, last {last:.3f} (standing "
             f"still: {standing:.3f}; success radius {wc.success_radius:g})."),
         extra=learning_lines(metrics, names, groups, snaps, standing, wc.success_radius))
-    lines += R.figure_lines(figures)
+    lines += GA.figure_lines(figures)
     return "\n".join(lines) + "\n"
+
+
+from sra.study import Study, register  # noqa: E402  (after the functions the record names)
+
+STUDY = register(Study(
+    name="sagg_walker",
+    description="SAGG-RIAC vs uniform goals vs fixed targets vs McSAGG with motor primitives on the quadruped, x "
+                "seeds",
+    preset="fast",     # 256 envs x 80-decision rollouts (one attempt per decision)
+    steps=2_000_000,   # attempts per learner: 98 updates, rounded up to whole chunks
+    seeds=10,
+    config={"env": "walker_primitives", "goals": "switch", "maturation": True, "goal_max_leaves": 256},
+    conditions=GA.sagg_learners,
+    on_chunk=on_chunk,
+    analyse=analyse,
+    module="sweeps.sagg_walker",
+))
+NAME = STUDY.name
 
 
 if __name__ == "__main__":

@@ -36,8 +36,7 @@ class _Probe(Env):
         return State(None, obs.astype(jnp.float32), jnp.float32(reward), jnp.float32(done), {}, info)
 
     def reset(self, rng):
-        return self._state(self._obs(rng, 0), 0.0, 0.0, 0.0, {"rng": rng, "t": jnp.int32(0),
-                                                               "penalty_coef": jnp.float32(0.0)})
+        return self._state(self._obs(rng, 0), 0.0, 0.0, 0.0, {"rng": rng, "t": jnp.int32(0)})
 
     def _obs(self, rng, t):
         return jnp.array([1.0, 0.0])

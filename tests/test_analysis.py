@@ -210,11 +210,11 @@ def test_loader_accepts_the_training_codes_layout(tmp_path, paper_run):
     np.savez_compressed(tmp_path / "metrics.npz", **arrays)
     config = json.loads((paper_run / "config.json").read_text())
     for cond in config["conditions"]:
-        del cond["entropy"]
+        del cond["entropy_coef"]
     (tmp_path / "config.json").write_text(json.dumps(config))
     run = load_run(tmp_path)
     assert "penalty" in run.learner_extras and "penalty" not in run.metrics
-    assert [c.entropy for c in run.conditions] == pytest.approx([0.0] * 4 + [5e-3] * 4)
+    assert [c.entropy_coef for c in run.conditions] == pytest.approx([0.0] * 4 + [5e-3] * 4)
     assert run.conditions[5].label == "onset 400K, β=5e-3"
 
 

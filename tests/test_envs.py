@@ -10,7 +10,8 @@ import pytest
 from scipy import optimize, stats
 
 import sra.envs as envs
-from sra.envs.wrappers import EPISODE_METRICS, wrap_for_training
+from sra.envs.base import LOOP, episode_stats_of
+from sra.envs.wrappers import wrap_for_training
 
 
 @pytest.fixture(scope="module")
@@ -132,7 +133,7 @@ def _on_target(env, reset, n, key=0):
     s = reset(jax.random.PRNGKey(key))
     q = _ik(env, env.target_positions()[int(s.info["active"])])
     s = env.with_qpos(s, q)
-    return s.replace(info=dict(s.info, n=jnp.int32(n), penalty_coef=jnp.float32(0.0)))
+    return s.replace(info=dict(s.info, n=jnp.int32(n), **{LOOP: dict(s.info[LOOP], penalty_coef=jnp.float32(0.0))}))
 
 
 @pytest.mark.parametrize("n,expected", [(0, 1.0), (10, 0.995 ** 10), (71, 0.995 ** 71), (72, 0.7), (300, 0.7)])
@@ -171,7 +172,7 @@ def test_penalty_equals_coefficient_times_displacement():
     for preset in ("realtime", "paper", "unity"):
         e = envs.make("sequential_reacher", preset=preset)
         s = e.reset(jax.random.PRNGKey(0))
-        s = s.replace(info=dict(s.info, penalty_coef=jnp.float32(0.25)))
+        s = s.replace(info=dict(s.info, **{LOOP: dict(s.info[LOOP], penalty_coef=jnp.float32(0.25))}))
         s1 = jax.jit(e.step)(s, action)
         disp = float(np.linalg.norm(np.asarray(e.hand_position(s1)) - np.asarray(e.hand_position(s))))
         assert disp > 0.01 and float(s1.metrics["touched"]) == 0.0
@@ -262,12 +263,12 @@ def test_autoreset_keeps_penalty_coefficient():
     env = envs.make("sequential_reacher", episode_length=2)
     w = wrap_for_training(env, 2)
     s = jax.jit(w.reset)(jax.random.PRNGKey(0))
-    s = s.replace(info=dict(s.info, penalty_coef=jnp.array([0.5, 0.0], jnp.float32)))
+    s = s.replace(info=dict(s.info, **{LOOP: dict(s.info[LOOP], penalty_coef=jnp.array([0.5, 0.0], jnp.float32))}))
     step = jax.jit(w.step)
     for _ in range(2):
         s = step(s, jnp.zeros((2, 4)))
     assert bool(s.done.all())
-    np.testing.assert_allclose(s.info["penalty_coef"], [0.5, 0.0])
+    np.testing.assert_allclose(s.info[LOOP]["penalty_coef"], [0.5, 0.0])
 
 
 def test_episode_statistics(env):
@@ -289,7 +290,7 @@ def test_episode_statistics(env):
     isi = np.asarray(m["isi"])
     want = (np.asarray(m["dist_optimal"]) * isi).sum(0) / np.maximum(isi.sum(0), 1)
     np.testing.assert_allclose(last["ep_isi_distance_to_optimal"], want, rtol=1e-5)
-    assert set(EPISODE_METRICS) <= set(last)
+    assert {f"ep_{s.name}" for s in episode_stats_of(env)} <= set(last)
 
 
 # ---------------------------------------------------------------------------------------------- registry

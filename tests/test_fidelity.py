@@ -13,7 +13,7 @@ import sra.envs as envs
 from sra import sweep
 from sra.config import Config, Hyper, preset
 from sra.envs.wrappers import wrap_for_training
-from sra.loop import penalty_coefficients
+from sra.curricula import penalty_coefficients
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -12,6 +12,7 @@ import pytest
 
 import sra.envs as envs
 from sra import goals as G
+from sra.envs.base import LOOP
 from sra import sweep
 from sra.config import preset
 from sra.envs.goal_reacher import held_out_goals
@@ -30,8 +31,10 @@ def stack():
     return env, w, jax.jit(w.reset), jax.jit(w.step)
 
 
-def _write(state, **info):
-    return state.replace(info=dict(state.info, **{k: jnp.asarray(v, jnp.float32) for k, v in info.items()}))
+def _write(state, **inputs):
+    """Write loop inputs (info['loop']) as the training loop's curricula do."""
+    loop = dict(state.info[LOOP], **{k: jnp.asarray(v, jnp.float32) for k, v in inputs.items()})
+    return state.replace(info=dict(state.info, **{LOOP: loop}))
 
 
 def test_goal_comes_from_goal_pending_and_stays_in_the_box(stack):
@@ -112,7 +115,7 @@ def test_action_range_limits_torque_shoulder_before_elbow(stack):
     # The range survives the auto-reset (the loop rewrites it every step anyway).
     for t in range(EPISODE):
         s = step(s, jnp.zeros((B, 4)))
-    np.testing.assert_allclose(s.info["joint_range"], ranges)
+    np.testing.assert_allclose(s.info[LOOP]["joint_range"], ranges)
 
 
 def test_masked_update_inserts_only_valid_entries():
@@ -169,11 +172,11 @@ def run2():
 
 def test_loop_vmaps_learners_each_with_its_own_tree(run2):
     cfg, res = run2
-    trees = res.state.goals
+    trees = res.state.curricula["goals"].sampler
     assert trees.bounds.shape[0] == 2
     m = res.metrics
     for k in ("goal_reachable_frac", "attempt_reachable_frac", "competence", "attempts", "goal_leaves",
-              "goal_capacity_hits", "psi", "range_shoulder", "range_elbow"):
+              "goal_capacity_hits", "psi", "range_proximal", "range_distal"):
         assert m[k].shape == (2, cfg.num_updates), k
     assert np.all(m["goal_leaves"][:, -1] > 1)  # the tiny tree (g_max 10) has split
     assert not np.array_equal(np.asarray(trees.bounds[0]), np.asarray(trees.bounds[1]))
@@ -193,7 +196,7 @@ def test_sampler_gets_exactly_the_finished_episodes(run2):
     np.testing.assert_array_equal(m["attempts"], per_update)
     np.testing.assert_array_equal(m["attempts"], m["episodes"])
     np.testing.assert_array_equal(m["goal_points"], np.cumsum(m["episodes"], axis=1))
-    np.testing.assert_array_equal(np.asarray(res.state.goals.clock), m["episodes"].sum(1))
+    np.testing.assert_array_equal(np.asarray(res.state.curricula["goals"].sampler.clock), m["episodes"].sum(1))
     assert np.all(m["attempts_dropped"] == 0)
 
 
@@ -204,9 +207,9 @@ def test_maturation_in_the_loop(run2):
     grew = np.diff(psi, axis=1) > 0
     assert np.all(np.diff(psi, axis=1) >= 0)
     assert np.all(m["competence_progress"][grew] > 0) and np.all(~grew[m["competence_progress"] <= 0])
-    assert np.all(m["range_shoulder"] >= m["range_elbow"])
-    np.testing.assert_allclose(m["range_shoulder"][:, 0], 0.2, rtol=1e-6)  # 2 x psi0
-    np.testing.assert_allclose(m["range_elbow"][:, 1:], np.minimum(1.0, m["psi"][:, :-1]), rtol=1e-5)
+    assert np.all(m["range_proximal"] >= m["range_distal"])
+    np.testing.assert_allclose(m["range_proximal"][:, 0], 0.2, rtol=1e-6)  # 2 x psi0
+    np.testing.assert_allclose(m["range_distal"][:, 1:], np.minimum(1.0, m["psi"][:, :-1]), rtol=1e-5)
 
 
 def test_evaluation_on_held_out_goals(run2):

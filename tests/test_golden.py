@@ -13,7 +13,7 @@ import pytest
 from golden.make_golden import CASES, run_case  # tests/golden (pytest puts tests/ on sys.path)
 
 GOLDEN = os.path.join(os.path.dirname(os.path.abspath(__file__)), "golden", "first_updates.npz")
-RENAMED = {"range_shoulder": "range_proximal", "range_elbow": "range_distal"}
+RENAMED = {"range_shoulder": "range_proximal", "range_elbow": "range_distal", "entropy_coef": "entropy_coef_now"}
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ import pytest
 from sra import sweep
 from sra.checkpoint import CheckpointError
 from sra.config import Config, Hyper, preset
-from sra.loop import METRICS, cached_trainer
+from sra.loop import cached_trainer, metric_names
 from cli_helpers import train_main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -55,7 +55,8 @@ def test_vmapped_hypers_equal_separate_runs(tiny, pair):
             np.testing.assert_allclose(a[i], b[0], rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(both.metrics["policy_loss"][i], one.metrics["policy_loss"][0],
                                    rtol=1e-4, atol=1e-6)
-    assert set(METRICS) <= set(both.metrics)
+    trainer = cached_trainer(cfg)
+    assert set(both.metrics) == set(metric_names(trainer.env, trainer.curricula)) == set(trainer.metric_names)
     assert both.metrics["policy_loss"].shape == (2, cfg.num_updates)
 
 
@@ -105,9 +106,9 @@ def test_sweep_run_directory(tmp_path, tiny, pair):
 
 
 def test_grid_enumerates_conditions_times_seeds():
-    learners = sweep.grid(Hyper.create(), seeds=[0, 1, 2], onset=[0, 4e5], entropy=[0.0, 5e-3])
+    learners = sweep.grid(Hyper.create(), seeds=[0, 1, 2], onset=[0, 4e5], entropy_coef=[0.0, 5e-3])
     assert learners.size == 12 and len(learners.conditions) == 4
-    assert [c["name"] for c in learners.conditions][:2] == ["onset 0, beta=0", "onset 0, beta=0.005"]
+    assert [c["name"] for c in learners.conditions][:2] == ["onset 0, β=0", "onset 0, β=0.005"]
     np.testing.assert_array_equal(learners.seed, [0, 1, 2] * 4)
     np.testing.assert_allclose(np.asarray(learners.hyper.onset), [0] * 6 + [4e5] * 6)
 

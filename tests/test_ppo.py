@@ -60,7 +60,7 @@ def test_schedules_decay_linearly_like_mlagents():
     assert float(s_half["learning_rate"]) == pytest.approx(1.5e-4, rel=1e-3)
     assert float(s_end["learning_rate"]) == pytest.approx(1e-10, abs=1e-9)
     assert float(s_half["clip_eps"]) == pytest.approx(0.15, rel=1e-4)
-    assert float(s_end["entropy_coef"]) == pytest.approx(1e-5, rel=1e-4)
+    assert float(s_end["entropy_coef_now"]) == pytest.approx(1e-5, rel=1e-4)
 
 
 def test_brax_conventions():
@@ -76,7 +76,7 @@ def test_brax_conventions():
     for steps in (0, 10 ** 6, 10 ** 9):  # constant: the initial values, however far into training
         s = ppo.schedules(cfg, h, steps)
         assert float(s["learning_rate"]) == pytest.approx(3e-4)
-        assert float(s["clip_eps"]) == pytest.approx(0.2) and float(s["entropy_coef"]) == pytest.approx(5e-3)
+        assert float(s["clip_eps"]) == pytest.approx(0.2) and float(s["entropy_coef_now"]) == pytest.approx(5e-3)
 
 
 def test_minibatch_advantage_norm_makes_the_loss_scale_free():
@@ -102,7 +102,7 @@ def _train_probe(env, steps=6000, **fields):
     hyper = {k: fields.pop(k) for k in list(fields) if k in ("gamma",)}
     cfg, h = preset("tiny", env=env, total_steps=steps, num_envs=8, rollout_length=16, minibatch_size=32,
                     num_epochs=4, hidden_sizes=(16, 16), schedule_steps=10 ** 9, **fields)
-    h = h.replace(**{k: jnp.float32(v) for k, v in {"learning_rate": 3e-3, "entropy": 0.0, **hyper}.items()})
+    h = h.replace(**{k: jnp.float32(v) for k, v in {"learning_rate": 3e-3, "entropy_coef": 0.0, **hyper}.items()})
     tr = make_train(cfg)
     state, metrics = jax.jit(tr.train)(h, jax.random.PRNGKey(0))
     return tr, state

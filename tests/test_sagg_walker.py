@@ -13,7 +13,8 @@ from cli_helpers import train_main
 from sra import envs
 from sra.config import Config, Hyper
 from sra.loop import cached_trainer
-from sweeps import SWEEPS, sagg_walker
+from sra import study
+from sweeps import sagg_walker
 
 SEEDS = (0, 1)
 NAMES = ["SAGG-RIAC", "uniform", "fixed targets", "McSAGG"]
@@ -43,10 +44,10 @@ def _late(rows):
 
 
 def test_registered_with_four_conditions_in_one_program():
-    assert SWEEPS["sagg_walker"] is sagg_walker
-    cfg = sagg_walker.DEFAULTS["config"]
+    assert study.get("sagg_walker") is sagg_walker.STUDY
+    cfg = sagg_walker.STUDY.config
     assert cfg["env"] == "walker_primitives" and cfg["goals"] == "switch" and cfg["maturation"] is True
-    table = sagg_walker.learners(Hyper.create(), list(SEEDS))
+    table = sagg_walker.STUDY.learners(Hyper.create(), list(SEEDS), None)
     assert [c["name"] for c in table.conditions] == NAMES
     np.testing.assert_array_equal(table.condition, np.repeat(np.arange(4), 2))
     np.testing.assert_array_equal(table.seed, np.tile(SEEDS, 4))
@@ -81,13 +82,13 @@ def test_run_directory_metrics_and_snapshots(run):
     for f in ("REPORT.md", "progress.csv") + FIGURES:
         assert (out / f).is_file() and (out / f).stat().st_size > 0, f
     n, u = 8, 2
-    for k in ("eval_error", "eval_closest", "goal_reachable_frac", "competence", "psi", "range_shoulder"):
+    for k in ("eval_error", "eval_closest", "goal_reachable_frac", "competence", "psi", "range_proximal"):
         assert m[k].shape == (n, u) and np.all(np.isfinite(m[k])), k
     cond = m["condition"]
     # Fixed targets all lie inside the reachable ellipse; the clock limits only McSAGG's joints.
     np.testing.assert_array_equal(m["goal_reachable_frac"][cond == 2], 1.0)
-    np.testing.assert_array_equal(m["range_shoulder"][cond != 3], 1.0)
-    assert np.all(m["range_shoulder"][cond == 3] < 1.0) and np.all(m["range_elbow"][cond == 3] < 1.0)
+    np.testing.assert_array_equal(m["range_proximal"][cond != 3], 1.0)
+    assert np.all(m["range_proximal"][cond == 3] < 1.0) and np.all(m["range_distal"][cond == 3] < 1.0)
     assert np.all(m["goal_leaves"][cond == 2, -1] == 4) and np.all(m["goal_leaves"][cond != 2, -1] > 4)
 
     config = Config.from_json(spec["config"])

@@ -11,6 +11,7 @@ import pytest
 
 import sra.envs as envs
 from sra import goals as G
+from sra.envs.base import LOOP
 from sra import sweep
 from sra.config import preset
 from sra.envs.walker import heading, wrap_angle
@@ -214,19 +215,19 @@ def test_goals_flow_from_goal_pending_and_the_last_one_stays(prim, gait_step):
     env, _, step = prim
     s0, _, _ = gait_step
     pending = jnp.asarray([[0.3, 0.1], [5.0, -9.0], [-0.2, 0.0], [0.0, 1.0]], jnp.float32)
-    s = s0.replace(info=dict(s0.info, goal_pending=pending))
+    s = s0.replace(info=dict(s0.info, **{LOOP: dict(s0.info[LOOP], goal_pending=pending)}))
     s1 = step(s, jnp.zeros((B, 24)))
     # Decision 1 of 2 ended an attempt; the pending goal (clipped into Y) is the next one, and a new draw waits.
     assert not np.any(np.asarray(s1.done))
     np.testing.assert_allclose(s1.metrics["goal"], s0.info["goal"])
     np.testing.assert_allclose(s1.info["goal"], np.clip(pending, env.goal_lower, env.goal_upper))
     np.testing.assert_allclose(s1.obs[:, 26:28], s1.info["goal"])
-    assert not np.allclose(s1.info["goal_pending"], pending)
-    s2 = step(s1.replace(info=dict(s1.info, goal_pending=pending)), jnp.zeros((B, 24)))
+    assert not np.allclose(s1.info[LOOP]["goal_pending"], pending)
+    s2 = step(s1.replace(info=dict(s1.info, **{LOOP: dict(s1.info[LOOP], goal_pending=pending)})), jnp.zeros((B, 24)))
     # Decision 2 ends the episode as a termination (nothing is bootstrapped past the last attempt); the written
     # pending goal stays for AutoReset's after_reset.
     assert np.all(np.asarray(s2.done) == 1) and np.all(np.asarray(s2.info["truncation"]) == 0)
-    np.testing.assert_allclose(s2.info["goal_pending"], pending)
+    np.testing.assert_allclose(s2.info[LOOP]["goal_pending"], pending)
     np.testing.assert_allclose(s2.metrics["goal"], s1.info["goal"])
     restarted = jax.vmap(env.after_reset)(s2)
     np.testing.assert_allclose(restarted.info["goal"], s1.info["goal"])

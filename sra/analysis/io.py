@@ -2,11 +2,12 @@
 
 The contract (written by the training code, read here):
   config.json  {"steps": int, "summary_freq": int (default 50000),
-                "conditions": [{"name": str, "onset": int, "entropy": float, ...}, ...], ...}
+                "conditions": [{"name": str, "onset": int, "entropy_coef": float, ...}, ...], ...}
   metrics.npz  learner_steps int [U]; condition int [L]; seed int [L]; onset float [L]; entropy float [L];
                per-update metrics float [L, U] (EPISODE_METRICS and `episodes` are required, others optional);
                other [L] arrays (e.g. `penalty`) are kept as per-learner extras.
-A condition without "onset" or "entropy" in config.json (a sweep that did not vary it) takes the value
+Runs written before 2026-12-15 call entropy_coef "entropy" (both files); they load unchanged.
+A condition without "onset" or "entropy_coef" in config.json (a sweep that did not vary it) takes the value
 its learners carry in metrics.npz.
 
 Anything that breaks the contract raises `RunFormatError`, naming the file and the value it expected.
@@ -34,8 +35,8 @@ EPISODE_METRICS = (
     "distance_to_optimal",
     "isi_distance_to_optimal",
 )
-REQUIRED_KEYS = ("learner_steps", "condition", "seed", "onset", "entropy", "episodes") + EPISODE_METRICS
-PER_LEARNER_KEYS = ("condition", "seed", "onset", "entropy")
+REQUIRED_KEYS = ("learner_steps", "condition", "seed", "onset", "entropy_coef", "episodes") + EPISODE_METRICS
+PER_LEARNER_KEYS = ("condition", "seed", "onset", "entropy_coef")
 
 METRIC_LABELS = {
     "return": "cumulative reward per episode",
@@ -89,7 +90,7 @@ class Condition:
     index: int
     name: str
     onset: float
-    entropy: float
+    entropy_coef: float
     learners: np.ndarray  # [n] indices into the learner axis
     label: str = ""  # "onset 400K, β=5e-3", plus the name where two conditions share onset and β
 
@@ -104,7 +105,7 @@ class Run:
     condition: np.ndarray  # [L]
     seed: np.ndarray  # [L]
     onset: np.ndarray  # [L]
-    entropy: np.ndarray  # [L]
+    entropy_coef: np.ndarray  # [L]
     metrics: Mapping[str, np.ndarray] = field(repr=False)  # name -> [L, U]
     conditions: tuple[Condition, ...] = ()  # only those with at least one learner, ordered by (β, onset)
     learner_extras: Mapping[str, np.ndarray] = field(default_factory=dict, repr=False)  # name -> [L]
@@ -143,10 +144,10 @@ class Run:
         return self.metrics[name]
 
     def entropies(self) -> list[float]:
-        return sorted({c.entropy for c in self.conditions})
+        return sorted({c.entropy_coef for c in self.conditions})
 
     def conditions_with_entropy(self, beta: float) -> list[Condition]:
-        return [c for c in self.conditions if np.isclose(c.entropy, beta, rtol=1e-5, atol=0)]
+        return [c for c in self.conditions if np.isclose(c.entropy_coef, beta, rtol=1e-5, atol=0)]
 
 
 def _read_config(path: Path) -> dict:
@@ -182,6 +183,10 @@ def _read_metrics(path: Path) -> dict[str, np.ndarray]:
             arrays = {key: np.asarray(npz[key]) for key in npz.files}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError, zlib.error) as err:
         raise RunFormatError(f"{npz_path} is not a readable .npz file ({type(err).__name__}: {err})") from None
+    if "entropy" in arrays and arrays["entropy"].ndim == 1:  # the learner table's name before 2026-12-15,
+        if "entropy_coef" in arrays:  # when the per-update schedule value was called entropy_coef
+            arrays["entropy_coef_now"] = arrays.pop("entropy_coef")
+        arrays["entropy_coef"] = arrays.pop("entropy")
     missing = [key for key in REQUIRED_KEYS if key not in arrays]
     if missing:
         raise RunFormatError(f"{npz_path} lacks required key(s) {', '.join(missing)}; found {', '.join(sorted(arrays))}")
@@ -237,18 +242,20 @@ def _conditions(config_path: Path, config: dict, arrays: dict[str, np.ndarray]) 
         )
     out = []
     for i, cond in enumerate(config["conditions"]):
+        if "entropy" in cond and "entropy_coef" not in cond:  # the name before 2026-12-15
+            cond = dict(cond, entropy_coef=cond["entropy"])
         learners = np.flatnonzero(index == i)
         if learners.size == 0:
             continue
         onset = _condition_value(config_path, cond, i, "onset", arrays["onset"][learners])
-        beta = _condition_value(config_path, cond, i, "entropy", arrays["entropy"][learners])
+        beta = _condition_value(config_path, cond, i, "entropy_coef", arrays["entropy_coef"][learners])
         out.append(Condition(i, str(cond.get("name", f"condition {i}")), onset, beta, learners))
-    labels = [f"onset {format_steps(c.onset)}, β={format_beta(c.entropy)}" for c in out]
+    labels = [f"onset {format_steps(c.onset)}, β={format_beta(c.entropy_coef)}" for c in out]
     out = [
         replace(c, label=label if labels.count(label) == 1 else f"{label} ({c.name})")
         for c, label in zip(out, labels)
     ]
-    return tuple(sorted(out, key=lambda c: (c.entropy, c.onset, c.index)))
+    return tuple(sorted(out, key=lambda c: (c.entropy_coef, c.onset, c.index)))
 
 
 def load_run(run_dir: str | Path) -> Run:
@@ -274,7 +281,7 @@ def load_run(run_dir: str | Path) -> Run:
         condition=per_learner["condition"].astype(int),
         seed=per_learner["seed"].astype(int),
         onset=per_learner["onset"].astype(float),
-        entropy=per_learner["entropy"].astype(float),
+        entropy_coef=per_learner["entropy_coef"].astype(float),
         metrics=metrics,
         conditions=conditions,
         learner_extras=extras,

@@ -92,7 +92,7 @@ def _run_section(res: Results) -> list[str]:
         ],
     )
     rows = [
-        [c.label, c.name, format_steps(c.onset), format_beta(c.entropy), str(c.learners.size),
+        [c.label, c.name, format_steps(c.onset), format_beta(c.entropy_coef), str(c.learners.size),
          ", ".join(str(s) for s in run.seed[c.learners])]
         for c in run.conditions
     ]  # fmt: skip

@@ -112,16 +112,16 @@ def make_fake_run(
     t = steps_per_update * np.arange(1, n_updates + 1, dtype=np.int64)
     episodes = np.diff(t // DECISIONS_PER_EPISODE, prepend=0).astype(np.float64)
     conditions = [
-        {"name": f"onset{format_steps(o)}_beta{format_beta(b)}", "onset": int(o), "entropy": float(b)}
+        {"name": f"onset{format_steps(o)}_beta{format_beta(b)}", "onset": int(o), "entropy_coef": float(b)}
         for b in entropies
         for o in onsets
     ]
-    per_learner, rows = {"condition": [], "seed": [], "onset": [], "entropy": []}, []
+    per_learner, rows = {"condition": [], "seed": [], "onset": [], "entropy_coef": []}, []
     for index, cond in enumerate(conditions):
         for seed in range(seeds):
-            final = _final_values(profile, cond["onset"], cond["entropy"], seed, seeds, gen)
+            final = _final_values(profile, cond["onset"], cond["entropy_coef"], seed, seeds, gen)
             rows.append(_curves(final, cond["onset"], t.astype(np.float64), steps / 6, gen))
-            for key, value in zip(per_learner, (index, seed, cond["onset"], cond["entropy"])):
+            for key, value in zip(per_learner, (index, seed, cond["onset"], cond["entropy_coef"])):
                 per_learner[key].append(value)
     metrics = {key: np.stack([r[key] for r in rows]) for key in rows[0]}
     no_episode = episodes == 0
@@ -129,7 +129,7 @@ def make_fake_run(
         metrics[key][:, no_episode] = np.nan
     n_learners = len(rows)
     metrics["episodes"] = np.broadcast_to(episodes, (n_learners, n_updates))
-    metrics["entropy_loss"] = gen.normal(-1.0, 0.05, (n_learners, n_updates))
+    metrics["policy_entropy"] = gen.normal(1.4, 0.05, (n_learners, n_updates))
     metrics["approx_kl"] = np.abs(gen.normal(0.01, 0.003, (n_learners, n_updates)))
     np.savez(
         path / "metrics.npz",
@@ -137,7 +137,7 @@ def make_fake_run(
         condition=np.asarray(per_learner["condition"], np.int32),
         seed=np.asarray(per_learner["seed"], np.int32),
         onset=np.asarray(per_learner["onset"], np.float32),
-        entropy=np.asarray(per_learner["entropy"], np.float32),
+        entropy_coef=np.asarray(per_learner["entropy_coef"], np.float32),
         **{key: value.astype(np.float32) for key, value in metrics.items()},
     )
     config = {"steps": int(steps), "summary_freq": int(summary_freq), "conditions": conditions, "synthetic_profile": profile}

@@ -3,21 +3,38 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable, Dict, Tuple
+from typing import Callable, Dict, Optional, Tuple
 
 from sra.envs import goal_reacher, reacher, walker
 
 # name -> (env class, config class, presets)
-_REGISTRY: Dict[str, Tuple[Callable, type, dict]] = {
-    "sequential_reacher": (reacher.SequentialReacher, reacher.ReacherConfig, reacher.PRESETS),
-    "goal_reacher": (goal_reacher.GoalReacher, goal_reacher.GoalReacherConfig, goal_reacher.PRESETS),
-    "walker": (walker.Walker, walker.WalkerConfig, walker.PRESETS),
-    "walker_primitives": (walker.WalkerPrimitives, walker.WalkerPrimitivesConfig, walker.PRIMITIVE_PRESETS),
-}
+_REGISTRY: Dict[str, Tuple[Callable, type, dict]] = {}
+_LEARNER: Dict[str, dict] = {}
 
 
-def register(name: str, env_cls: Callable, config_cls: type, presets: dict) -> None:
+def register(name: str, env_cls: Callable, config_cls: type, presets: dict, learner: Optional[dict] = None) -> None:
+    """Add an env: its class, its config dataclass, its presets {name: field values} (one called 'paper' is the
+    default) and the learner defaults it trains with (`learner`: a learner preset under 'preset' and Config
+    fields, used when the command line does not say otherwise)."""
     _REGISTRY[name] = (env_cls, config_cls, presets)
+    _LEARNER[name] = dict(learner or {})
+
+
+def learner_defaults(name: str) -> dict:
+    """The env's learner defaults: {'preset': learner preset, Config field: value, ...} ({} if none)."""
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown env {name!r}; valid envs: {', '.join(names())}")
+    return dict(_LEARNER.get(name, {}))
+
+
+# The paper's task and its goal-conditioned arm learn on the CPU-sized budget; the walker learns with brax's PPO
+# conventions and longer rollouts (results/walker_cpu: `--preset brax --rollout-length 256`).
+register("sequential_reacher", reacher.SequentialReacher, reacher.ReacherConfig, reacher.PRESETS, {"preset": "cpu"})
+register("goal_reacher", goal_reacher.GoalReacher, goal_reacher.GoalReacherConfig, goal_reacher.PRESETS,
+         {"preset": "cpu"})
+register("walker", walker.Walker, walker.WalkerConfig, walker.PRESETS, {"preset": "brax", "rollout_length": 256})
+register("walker_primitives", walker.WalkerPrimitives, walker.WalkerPrimitivesConfig, walker.PRIMITIVE_PRESETS,
+         {"preset": "brax"})
 
 
 def legacy_presets(name: str) -> dict:

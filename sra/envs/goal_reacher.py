@@ -5,7 +5,7 @@ observation) and replaces its task: each episode the hand must reach a goal draw
 extends beyond the arm's reach (13.02 from the shoulder), as in SAGG-RIAC's experiments (Baranes & Oudeyer
 2013, shared/SPEC-sagg.md). With `goals_per_episode` > 1 a touch ends the attempt and the next goal appears.
 
-Where goals come from: `info["goal_pending"]` holds the goal of the next attempt. The training loop overwrites it
+Where goals come from: `info["loop"]["goal_pending"]` holds the goal of the next attempt. The training loop overwrites it
 with sampler draws before every env step; `AutoReset` keeps it across the reset and calls `after_reset`, which
 starts the new episode at that goal. Nobody writing it leaves a fresh uniform draw there (made at every reset and
 retarget), so the env also runs alone with uniform goals in Y. Goals are clipped into Y.
@@ -20,7 +20,7 @@ Observation (35 float32 values):
 
 Reward per decision: `touch_reward` on the attempt's first decision with the hand within `touch_radius` of the
 goal (tested at every physics step), minus `distance_coef × |goal − hand|` (dense shaping; 0 = touch only),
-minus the curriculum's movement penalty `info["penalty_coef"] × displacement`.
+minus the curriculum's movement penalty `info["loop"]["penalty_coef"] × displacement`.
 
 Per-decision `metrics` (on the decision that ends an attempt they describe the finished attempt):
     goal [3], start [3] (hand when the attempt began), outcome [3] (closest or final hand, `outcome`),
@@ -40,11 +40,17 @@ import numpy as np
 from brax.envs.base import State
 
 from sra import goals as G
-from sra.envs.reacher import ReacherConfig, SequentialReacher
+from sra.envs.base import LOOP, EpisodeStat, GoalTask
+from sra.envs.reacher import Arm, ReacherConfig, load_model
 
 STEP_METRICS = ("goal", "start", "outcome", "competence", "attempt_done", "reachable", "dist", "touched",
                 "displacement", "penalty", "nonfinite")
 OUTCOMES = ("closest", "final")
+EPISODE_STATS = (
+    EpisodeStat("touches", "touched", label="goals touched per episode"),
+    EpisodeStat("distance_moved", "displacement", per="length", label="distance moved per decision"),
+    EpisodeStat("distance_to_goal", "dist", per="length", label="mean distance to the goal per decision"),
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,13 +65,13 @@ class GoalReacherConfig(ReacherConfig):
     touch_radius: float = 2.0
     """A touch: the hand centre within this distance of the goal at any physics step."""
     move_penalty: float = 0.0
-    """Movement-penalty coefficient `reset` puts in info['penalty_coef'] (the loop's curriculum overwrites it)."""
+    """Movement-penalty coefficient `reset` puts in info['loop']['penalty_coef'] (the loop's curriculum overwrites it)."""
     goal_lower: Tuple[float, float, float] = (-16.0, -16.0, -20.0)
     """Lower corner of the goal box Y (world frame, shoulder at the origin, z up)."""
     goal_upper: Tuple[float, float, float] = (16.0, 16.0, 4.0)
     """Upper corner of Y. With the defaults about 27% of Y lies within reach."""
     goals_per_episode: int = 1
-    """1: one goal per episode. n > 1: a touch ends the attempt and the next goal (info['goal_pending']) appears,
+    """1: one goal per episode. n > 1: a touch ends the attempt and the next goal (info['loop']['goal_pending']) appears,
     up to n goals per episode; the last stays until the episode ends."""
     outcome: str = "closest"
     """The attempt's outcome y_f: 'closest' hand position to the goal so far, or the 'final' one."""
@@ -95,41 +101,32 @@ class GoalReacherConfig(ReacherConfig):
 PRESETS = {"paper": {}}
 
 
-class GoalReacher(SequentialReacher):
+class GoalReacher(Arm, GoalTask):
     """The sequential reacher's arm reaching continuous goals (brax `Env` interface, MJX physics)."""
 
-    goal_conditioned = True
-    traced_params = ()
-    """No field varies per learner here (the sequential task's `info['params']` does not exist)."""
-    carry_over = None
-    """Nothing carries over an episode reset: every episode starts at its own goal."""
-    with_params = None
-    action_joints = (0, 0, 1, 1)
-    """Joint pair (0 shoulder, 1 elbow) that each action dimension drives: the maturation wrapper's grouping."""
+    episode_stats = EPISODE_STATS
+    step_metrics = STEP_METRICS
 
     def __init__(self, config: GoalReacherConfig = GoalReacherConfig()):
-        super().__init__(config)
+        config = config.validate()
+        super().__init__(config, load_model(config))
+        self._init_arm()
         m = self.mj_model
         # Shoulder-to-elbow plus elbow-to-hand: 7.02 + 6.0 = 13.02 for the paper's arm.
         self.reach = float(np.linalg.norm(m.body_pos[self._fore]) + np.linalg.norm(m.site_pos[self._hand]))
-        self.goal_lower = np.asarray(config.goal_lower, np.float32)
-        self.goal_upper = np.asarray(config.goal_upper, np.float32)
-        self._lo, self._hi = jnp.asarray(self.goal_lower), jnp.asarray(self.goal_upper)
+        self._lo, self._hi = self._glo, self._ghi
 
     @property
     def observation_size(self) -> int:
         return 35
 
-    @property
-    def goal_dim(self) -> int:
-        return 3
+    def loop_inputs(self) -> dict:
+        """The goal sampler's `goal_pending` and the curriculum's movement-penalty coefficient."""
+        return {"goal_pending": jnp.zeros((3,), jnp.float32), "penalty_coef": jnp.float32(self.config.move_penalty)}
 
     def fixed_targets(self) -> np.ndarray:
         """[4, 3] the sequential task's targets: the fixed-targets baseline's goals."""
         return self.config.targets().astype(np.float32)
-
-    def uniform_goal(self, key: jax.Array) -> jax.Array:
-        return self._lo + jax.random.uniform(key, (3,)) * (self._hi - self._lo)
 
     def reachable(self, goal: jax.Array) -> jax.Array:
         """|goal| ≤ reach (from the shoulder, the origin): [..., 3] -> [...]."""
@@ -145,19 +142,20 @@ class GoalReacher(SequentialReacher):
         data = self._init_data
         hand = data.site_xpos[self._hand]
         goal = self.uniform_goal(k_goal)
+        loop = self.loop_inputs()
+        loop["goal_pending"] = self.uniform_goal(k_pending)
         info = {
             "rng": rng,
             "goal": goal,
-            "goal_pending": self.uniform_goal(k_pending),
             "start": hand,
             "best_pos": hand,
             "best_dist": jnp.linalg.norm(hand - goal),
             "touched": jnp.bool_(False),
             "attempt": jnp.int32(0),
             "t": jnp.int32(0),
-            "penalty_coef": jnp.float32(self.config.move_penalty),
             "truncation": jnp.float32(0.0),
             "hand": hand,
+            LOOP: loop,
         }
         zero = jnp.float32(0.0)
         metrics = {"goal": goal, "start": hand, "outcome": hand,
@@ -166,19 +164,15 @@ class GoalReacher(SequentialReacher):
         metrics.update({k: zero for k in STEP_METRICS if k not in metrics})
         return State(data, self._obs(data, info), zero, zero, metrics, info)
 
-    def after_reset(self, state: State) -> State:
-        """Start the (freshly reset) episode at `info['goal_pending']` and draw a new uniform pending goal.
-        `AutoReset` calls this on every env it resets (the pending goal survives the reset in its `keep`)."""
-        return self.with_goal(state, state.info["goal_pending"])
-
     def with_goal(self, state: State, goal: jax.Array) -> State:
         """A new attempt at `goal` [3] (clipped into Y) from the current hand position."""
         info = state.info
         rng, key = jax.random.split(info["rng"])
         hand = info["hand"]
-        goal = jnp.clip(jnp.asarray(goal, jnp.float32), self._lo, self._hi)
-        info = dict(info, rng=rng, goal=goal, goal_pending=self.uniform_goal(key), start=hand, best_pos=hand,
-                    best_dist=jnp.linalg.norm(hand - goal), touched=jnp.bool_(False))
+        goal = self.clip_goal(goal)
+        info = dict(info, rng=rng, goal=goal, start=hand, best_pos=hand,
+                    best_dist=jnp.linalg.norm(hand - goal), touched=jnp.bool_(False),
+                    **{LOOP: dict(info[LOOP], goal_pending=self.uniform_goal(key))})
         return state.replace(obs=self._obs(state.pipeline_state, info), info=info)
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -196,26 +190,25 @@ class GoalReacher(SequentialReacher):
         touched = ~info["touched"] & (dists[k] < cfg.touch_radius) & ~nonfinite
         dist = dists[-1]
         displacement = jnp.linalg.norm(hand - info["hand"])
-        penalty = info["penalty_coef"] * displacement
+        penalty = info[LOOP]["penalty_coef"] * displacement
         reward = jnp.where(touched, cfg.touch_reward, 0.0) - cfg.distance_coef * dist - penalty
         reward = jnp.where(nonfinite, 0.0, reward)
 
         outcome = best_pos if cfg.outcome == "closest" else hand
         comp = G.competence(goal, outcome, info["start"], cfg.competence)
-        t = info["t"] + 1
-        truncated = (t >= cfg.episode_length) & ~nonfinite
+        t, truncated = self.clock(info, nonfinite)
         retarget = touched & (info["attempt"] + 1 < cfg.goals_per_episode) & ~truncated
         attempt_done = truncated | retarget
 
         # A touch that retargets starts the next attempt at the pending goal, from where the hand is now.
         rng, key = jax.random.split(info["rng"])
-        new_goal = jnp.clip(info["goal_pending"], self._lo, self._hi)
+        pending = info[LOOP]["goal_pending"]
+        new_goal = self.clip_goal(pending)
         next_goal = jnp.where(retarget, new_goal, goal)
         new_info = dict(info)
         new_info.update(
             rng=rng,
             goal=next_goal,
-            goal_pending=jnp.where(retarget, self.uniform_goal(key), info["goal_pending"]),
             start=jnp.where(retarget, hand, info["start"]),
             best_pos=jnp.where(retarget, hand, best_pos),
             best_dist=jnp.where(retarget, jnp.linalg.norm(hand - new_goal), best_dist),
@@ -224,6 +217,7 @@ class GoalReacher(SequentialReacher):
             t=t,
             hand=hand,
             truncation=truncated.astype(jnp.float32),
+            **{LOOP: dict(info[LOOP], goal_pending=jnp.where(retarget, self.uniform_goal(key), pending))},
         )
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
         metrics = dict(state.metrics)

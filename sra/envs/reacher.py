@@ -25,16 +25,15 @@ Observation (37 float32 values, fixed once; checkpoints depend on the order):
 
 No env-side normalisation: the learner normalises.
 
-Fields a study varies per learner (`TRACED_PARAMS`: the ISI, how the penalty is charged, ISI carry-over, the hand
-observation, torque scale, swing-rate cap) are read from `state.info["params"]`, which `reset` fills from the static
-config and the training loop may overwrite per learner (`with_params`); `AutoReset` keeps them and calls
-`carry_over(prev, fresh)`, which lets an ISI in progress run on into the next episode as the original did.
+What the training loop writes lives in `state.info["loop"]` (sra.envs.base): the movement-penalty coefficient
+`penalty_coef` (a float per env, switched on by the curriculum at the onset; `reset` sets `config.move_penalty`) and
+`params`, the fields a study varies per learner (`TRACED_PARAMS`: the ISI, how the penalty is charged, ISI
+carry-over, the hand observation, torque scale, swing-rate cap), which `reset` fills from the static config and the
+loop may overwrite per learner (`with_params`). `AutoReset` keeps the sub-dict and calls `carry_over(prev, fresh)`,
+which lets an ISI in progress run on into the next episode as the original did.
 
-The movement-penalty coefficient is `state.info["penalty_coef"]`, a float per env that the training loop may
-overwrite inside jit (the curriculum switches it on at the onset); `reset` sets it to `config.move_penalty`.
-
-Per-decision signals for episode statistics are in `state.metrics` (see `STEP_METRICS`);
-`sra.envs.wrappers.EpisodeStats` turns them into per-episode values.
+Per-decision signals for episode statistics are in `state.metrics` (`STEP_METRICS`); the env declares which
+per-episode statistics `sra.envs.wrappers.EpisodeStats` makes of them (`EPISODE_STATS`).
 """
 
 from __future__ import annotations
@@ -48,12 +47,14 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from brax.envs.base import Env, State
+from brax.envs.base import State
 from mujoco import mjx
+
+from sra.envs.base import LOOP, EpisodeStat, MjxTask
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "xmls", "reacher.xml")
 
-# Per-decision signals in `State.metrics`; EpisodeStats sums them into per-episode statistics.
+# Per-decision signals in `State.metrics`; EpisodeStats sums them into per-episode statistics (EPISODE_STATS).
 STEP_METRICS = (
     "touched",          # 1.0 if the active target was touched in this decision
     "response_time",    # decisions from target onset to touch (n + 1) when touched, else 0
@@ -64,6 +65,16 @@ STEP_METRICS = (
     "penalty",          # movement penalty charged this decision (>= 0)
     "nonfinite",        # 1.0 if the physics state went NaN/inf (the env is then done)
 )
+EPISODE_STATS = (
+    EpisodeStat("touches", "touched", label="touches per episode"),
+    EpisodeStat("response_time", "response_time", per="touched", pooled=True,
+                label="response time (decisions)"),
+    EpisodeStat("distance_moved", "displacement", per="length", label="distance moved per decision"),
+    EpisodeStat("distance_to_optimal", "dist_optimal", per="length", label="distance to optimal position"),
+    EpisodeStat("isi_distance_to_optimal", "isi_dist_optimal", per="isi",
+                label="distance to optimal position during the ISI"),
+)
+"""The paper's per-episode quantities (Figures 3-6); response time pooled over an update's touches."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -286,53 +297,31 @@ def load_model(config: ReacherConfig) -> mujoco.MjModel:
     return model
 
 
-class SequentialReacher(Env):
-    """The paper's arm and serial response time task, brax `Env` interface, MJX physics."""
+class Arm:
+    """The paper's two-segment arm, shared by the sequential reacher and the goal reacher: world-frame body torques
+    held for `substeps` physics steps, Unity's swing-rate cap, the arm's 26 observation values."""
 
-    def __init__(self, config: ReacherConfig = ReacherConfig()):
-        self.config = config.validate()
-        self.mj_model = load_model(config)
-        self.mjx_model = mjx.put_model(self.mj_model)
+    action_joints = (0, 0, 1, 1)
+    """Joint pair each action dimension drives (0 shoulder, proximal; 1 elbow, distal)."""
+
+    def _init_arm(self) -> None:
         m = self.mj_model
         self._upper = m.body("upper_arm").id
         self._fore = m.body("forearm").id
         self._upper_geom = m.geom("upper_arm").id
         self._fore_geom = m.geom("forearm").id
         self._hand = m.site("hand").id
-        self._targets = jnp.asarray(config.targets(), dtype=jnp.float32)
-        self._optimal = jnp.asarray(config.optimal_position, dtype=jnp.float32)
-        if isinstance(config.sequence, str):
-            self._sequence = None
-        else:
-            self._sequence = jnp.asarray(config.sequence, dtype=jnp.int32)
-        probs = config.target_probs or (1.0 / config.num_targets,) * config.num_targets
-        self._log_probs = jnp.log(jnp.asarray(probs, dtype=jnp.float32))
+        # What `hand.transform.localPosition` read in the original: the hand's offset in the forearm's frame.
+        self._hand_local = jnp.asarray(m.site_pos[self._hand], dtype=jnp.float32)
         # The arm always starts hanging straight down at rest, so the initial physics state is a constant:
         # resets cost a select, not a forward pass.
         d = mujoco.MjData(m)
         mujoco.mj_forward(m, d)
         self._init_data = mjx.put_data(m, d)
-        # What `hand.transform.localPosition` read in the original: the hand's offset in the forearm's frame.
-        self._hand_local = jnp.asarray(m.site_pos[self._hand], dtype=jnp.float32)
-        self._params = {k: jnp.float32(v) for k, v in config_params(config).items()}
-
-    # ------------------------------------------------------------------ brax Env interface
-    @property
-    def observation_size(self) -> int:
-        return 37
 
     @property
     def action_size(self) -> int:
         return 4
-
-    @property
-    def backend(self) -> str:
-        return "mjx"
-
-    @property
-    def dt(self) -> float:
-        """Seconds per decision."""
-        return self.config.dt * self.config.substeps
 
     @property
     def fixed_episode_length(self) -> int:
@@ -340,127 +329,11 @@ class SequentialReacher(Env):
         training): the training loop may reset on that schedule (`Config.scheduled_resets`)."""
         return self.config.episode_length
 
-    def reset(self, rng: jax.Array) -> State:
-        rng, key = jax.random.split(rng)
-        active, nxt, pos = self._first_targets(key)
-        data = self._init_data
-        hand = data.site_xpos[self._hand]
-        info = {
-            "rng": rng,
-            "active": active,
-            "next": nxt,
-            "seq_pos": pos,
-            "n": jnp.int32(0),
-            "isi_left": jnp.int32(0),
-            "t": jnp.int32(0),
-            "penalty_coef": jnp.float32(self.config.move_penalty),
-            "truncation": jnp.float32(0.0),
-            "hand": hand,
-            "params": dict(self._params),
-        }
-        metrics = {k: jnp.float32(0.0) for k in STEP_METRICS}
-        obs = self._obs(data, info)
-        return State(data, obs, jnp.float32(0.0), jnp.float32(0.0), metrics, info)
-
-    # ------------------------------------------------------------------ traced params, carry-over
-    traced_params = TRACED_PARAMS
-
-    def default_params(self) -> dict:
-        """{field: float32} of `TRACED_PARAMS` from the static config (what `reset` puts in info['params'])."""
-        return dict(self._params)
-
-    def encode_params(self, values: dict) -> dict:
-        return encode_params(values)
-
-    def decode_params(self, values: dict) -> dict:
-        return decode_params(values)
-
-    def with_params(self, state: State, params: dict) -> State:
-        """`state` with info['params'] replaced (a subset of `TRACED_PARAMS` is merged into the current ones) and
-        its observation recomputed under them."""
-        unknown = sorted(set(params) - set(TRACED_PARAMS))
-        if unknown:
-            raise ValueError(f"unknown traced env field(s) {unknown}; valid: {', '.join(TRACED_PARAMS)}")
-        merged = dict(state.info["params"])
-        merged.update({k: jnp.asarray(v, jnp.float32) for k, v in params.items()})
-        info = dict(state.info, params=merged)
-        return state.replace(info=info, obs=self._obs(state.pipeline_state, info))
-
-    def carry_over(self, prev: State, fresh: State) -> State:
-        """`AutoReset`'s hook: the fresh episode `fresh` that replaces the finished `prev`. With
-        params['isi_carry_over'] an ISI in progress runs on (its decisions left and the ISI flag); the arm, the
-        clock and the freshly drawn active/next targets are the new episode's, as the original's
-        `OnEpisodeBegin` has them. The observation is recomputed under the kept params."""
-        carry = fresh.info["params"]["isi_carry_over"] > 0.5
-        isi_left = jnp.where(carry, prev.info["isi_left"], fresh.info["isi_left"]).astype(jnp.int32)
-        info = dict(fresh.info, isi_left=isi_left)
-        return fresh.replace(info=info, obs=self._obs(fresh.pipeline_state, info))
-
-    def step(self, state: State, action: jax.Array) -> State:
-        cfg = self.config
-        info = state.info
-        params = info["params"]
-        data, hands, nonfinite = self._simulate(state.pipeline_state, action, params["torque_scale"],
-                                                params["max_angular_velocity"])
-        hand = hands[-1]
-        in_isi = info["isi_left"] > 0
-        goal = self._targets[info["active"]]
-        dist = jnp.linalg.norm(hands - goal, axis=-1)
-        touched = (~in_isi) & jnp.any(dist < cfg.touch_radius) & ~nonfinite
-        n = info["n"]
-        touch_reward = jnp.maximum(cfg.reward_floor, cfg.reward_decay ** n.astype(jnp.float32))
-
-        displacement = jnp.linalg.norm(hand - info["hand"])
-        per = jnp.where(params["move_penalty_per"] > 0.5, jnp.float32(cfg.substeps), jnp.float32(1.0))
-        penalty = info["penalty_coef"] * per * displacement
-        reward = jnp.where(touched, touch_reward, 0.0) - penalty
-
-        # Target bookkeeping: a touch starts the ISI; when the ISI ends the next target appears.
-        isi_decisions = jnp.ceil(params["isi"] / cfg.substeps).astype(jnp.int32)
-        isi_left = jnp.where(touched, isi_decisions, jnp.maximum(info["isi_left"] - 1, 0))
-        rng, key = jax.random.split(info["rng"])
-        appears = (in_isi & (isi_left == 0)) | (touched & (isi_decisions == 0))
-        new_active, new_next, new_pos = self._advance(key, info["next"], info["seq_pos"])
-        active = jnp.where(appears, new_active, info["active"])
-        nxt = jnp.where(appears, new_next, info["next"])
-        pos = jnp.where(appears, new_pos, info["seq_pos"])
-        n = jnp.where(appears, 0, jnp.where(in_isi | touched, n, n + 1))
-
-        # The clock wraps so that an outer auto-reset that restores only physics and observation (brax's,
-        # Playground's) still ends every episode at the limit; sra's AutoReset resets it to 0 anyway.
-        t = info["t"] % cfg.episode_length + 1
-        truncated = (t >= cfg.episode_length) & ~nonfinite
-        done = (truncated | nonfinite).astype(jnp.float32)
-        reward = jnp.where(nonfinite, 0.0, reward)
-
-        dist_opt = jnp.linalg.norm(hand - self._optimal)
-        new_info = dict(info)
-        new_info.update(rng=rng, active=active, next=nxt, seq_pos=pos, n=n.astype(jnp.int32),
-                        isi_left=isi_left.astype(jnp.int32), t=t, hand=hand,
-                        truncation=truncated.astype(jnp.float32))
-        f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
-        metrics = dict(state.metrics)  # keys that outer wrappers (e.g. brax's) added survive
-        metrics.update({
-            "touched": f32(touched),
-            "response_time": f32(jnp.where(touched, info["n"] + 1, 0)),
-            "displacement": f32(displacement),
-            "dist_optimal": f32(dist_opt),
-            "isi": f32(in_isi),
-            "isi_dist_optimal": f32(jnp.where(in_isi, dist_opt, 0.0)),
-            "penalty": f32(penalty),
-            "nonfinite": f32(nonfinite),
-        })
-        obs = self._obs(data, new_info)
-        obs = jnp.where(nonfinite, 0.0, obs)
-        return state.replace(pipeline_state=data, obs=obs, reward=f32(reward), done=done,
-                             metrics=metrics, info=new_info)
-
-    # ------------------------------------------------------------------ physics (shared with GoalReacher)
     def _simulate(self, data: mjx.Data, action: jax.Array, torque_scale=None, max_angular_velocity=None):
         """One decision: `action` [4] clipped, scaled to world-frame body torques and held for `substeps`
         physics steps. Returns (data after the last step with kinematics recomputed, the hand after each
         physics step [substeps, 3] (the last is the final hand), nonfinite flag []). torque_scale and
-        max_angular_velocity: traced values (the reacher's info['params']); None = the static config's."""
+        max_angular_velocity: traced values (the reacher's params); None = the static config's."""
         cfg = self.config
         torque_scale = cfg.torque_scale if torque_scale is None else torque_scale
         action = jnp.clip(action, -cfg.action_clip, cfg.action_clip) * torque_scale
@@ -481,32 +354,7 @@ class SequentialReacher(Env):
         hand = data.site_xpos[self._hand]
         # Hand after each physics step of the decision: the touch is tested at every one, as Unity's trigger.
         hands = jnp.concatenate([hands[1:], hand[None]], axis=0)
-        nonfinite = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
-        return data, hands, nonfinite
-
-    # ------------------------------------------------------------------ task pieces
-    def _draw_excluding(self, key: jax.Array, exclude: jax.Array) -> jax.Array:
-        logits = jnp.where(jnp.arange(self.config.num_targets) == exclude, -jnp.inf, self._log_probs)
-        return jax.random.categorical(key, logits).astype(jnp.int32)
-
-    def _first_targets(self, key: jax.Array):
-        """(active, next, sequence position) at episode start."""
-        if self._sequence is None:
-            k1, k2 = jax.random.split(key)
-            active = jax.random.categorical(k1, self._log_probs).astype(jnp.int32)
-            return active, self._draw_excluding(k2, active), jnp.int32(0)
-        length = self._sequence.shape[0]
-        pos = (jax.random.randint(key, (), 0, length) if self.config.random_phase else jnp.int32(0))
-        pos = pos.astype(jnp.int32)
-        return self._sequence[pos], self._sequence[(pos + 1) % length], pos
-
-    def _advance(self, key: jax.Array, nxt: jax.Array, pos: jax.Array):
-        """The next target becomes active; draw the one after it."""
-        if self._sequence is None:
-            return nxt, self._draw_excluding(key, nxt), pos
-        length = self._sequence.shape[0]
-        pos = (pos + 1) % length
-        return self._sequence[pos], self._sequence[(pos + 1) % length], pos
+        return data, hands, self.nonfinite(data)
 
     def _clamp_swing_rate(self, qvel: jax.Array, cap=None) -> jax.Array:
         """Caps each segment's swing rate |(qdot_x, qdot_y)| (orthogonal axes) at max_angular_velocity (a traced
@@ -542,22 +390,7 @@ class SequentialReacher(Env):
         return [data.geom_xpos[self._upper_geom] - shoulder, data.xquat[self._upper], w_upper, v_upper,
                 data.geom_xpos[self._fore_geom] - shoulder, data.xquat[self._fore], w_fore, v_fore]
 
-    def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
-        goal = self._targets[info["active"]]
-        next_onehot = jax.nn.one_hot(info["next"], self.config.num_targets, dtype=jnp.float32)
-        hand = data.site_xpos[self._hand]
-        if "params" in info:  # hand_obs 'constant': the original's hand.transform.localPosition
-            hand = jnp.where(info["params"]["hand_obs"] > 0.5, self._hand_local, hand)
-        obs = jnp.concatenate(self._arm_obs(data) + [
-            goal, hand, next_onehot,
-            (info["isi_left"] > 0).astype(jnp.float32)[None],
-        ])
-        return obs.astype(jnp.float32)
-
     # ------------------------------------------------------------------ helpers for tests and rendering
-    def target_positions(self) -> np.ndarray:
-        return np.asarray(self._targets)
-
     def hand_position(self, state: State) -> jax.Array:
         return state.pipeline_state.site_xpos[..., self._hand, :]
 
@@ -569,3 +402,171 @@ class SequentialReacher(Env):
         data = mjx.kinematics(self.mjx_model, data)
         info = dict(state.info, hand=data.site_xpos[self._hand])
         return state.replace(pipeline_state=data, obs=self._obs(data, info), info=info)
+
+
+class SequentialReacher(Arm, MjxTask):
+    """The paper's arm and serial response time task, brax `Env` interface, MJX physics."""
+
+    episode_stats = EPISODE_STATS
+    step_metrics = STEP_METRICS
+    traced_params = TRACED_PARAMS
+
+    def __init__(self, config: ReacherConfig = ReacherConfig()):
+        config = config.validate()
+        super().__init__(config, load_model(config))
+        self._init_arm()
+        self._targets = jnp.asarray(config.targets(), dtype=jnp.float32)
+        self._optimal = jnp.asarray(config.optimal_position, dtype=jnp.float32)
+        if isinstance(config.sequence, str):
+            self._sequence = None
+        else:
+            self._sequence = jnp.asarray(config.sequence, dtype=jnp.int32)
+        probs = config.target_probs or (1.0 / config.num_targets,) * config.num_targets
+        self._log_probs = jnp.log(jnp.asarray(probs, dtype=jnp.float32))
+        self._params = {k: jnp.float32(v) for k, v in config_params(config).items()}
+
+    @property
+    def observation_size(self) -> int:
+        return 37
+
+    # ------------------------------------------------------------------ declarations
+    def loop_inputs(self) -> dict:
+        """The curriculum's movement-penalty coefficient (`reset` puts `config.move_penalty`) and this learner's
+        traced fields (`TRACED_PARAMS`, from the static config)."""
+        return {"penalty_coef": jnp.float32(self.config.move_penalty), "params": dict(self._params)}
+
+    def default_params(self) -> dict:
+        return dict(self._params)
+
+    def encode_params(self, values: dict) -> dict:
+        return encode_params(values)
+
+    def decode_params(self, values: dict) -> dict:
+        return decode_params(values)
+
+    def carry_over(self, prev: State, fresh: State) -> State:
+        """`AutoReset`'s hook: the fresh episode `fresh` that replaces the finished `prev`. With
+        params['isi_carry_over'] an ISI in progress runs on (its decisions left and the ISI flag); the arm, the
+        clock and the freshly drawn active/next targets are the new episode's, as the original's
+        `OnEpisodeBegin` has them. The observation is recomputed under the kept params."""
+        carry = fresh.info[LOOP]["params"]["isi_carry_over"] > 0.5
+        isi_left = jnp.where(carry, prev.info["isi_left"], fresh.info["isi_left"]).astype(jnp.int32)
+        info = dict(fresh.info, isi_left=isi_left)
+        return fresh.replace(info=info, obs=self._obs(fresh.pipeline_state, info))
+
+    # ------------------------------------------------------------------ brax Env interface
+    def reset(self, rng: jax.Array) -> State:
+        rng, key = jax.random.split(rng)
+        active, nxt, pos = self._first_targets(key)
+        data = self._init_data
+        hand = data.site_xpos[self._hand]
+        info = {
+            "rng": rng,
+            "active": active,
+            "next": nxt,
+            "seq_pos": pos,
+            "n": jnp.int32(0),
+            "isi_left": jnp.int32(0),
+            "t": jnp.int32(0),
+            "truncation": jnp.float32(0.0),
+            "hand": hand,
+            LOOP: self.loop_inputs(),
+        }
+        obs = self._obs(data, info)
+        return State(data, obs, jnp.float32(0.0), jnp.float32(0.0), self.zero_metrics(), info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        cfg = self.config
+        info = state.info
+        params = info[LOOP]["params"]
+        data, hands, nonfinite = self._simulate(state.pipeline_state, action, params["torque_scale"],
+                                                params["max_angular_velocity"])
+        hand = hands[-1]
+        in_isi = info["isi_left"] > 0
+        goal = self._targets[info["active"]]
+        dist = jnp.linalg.norm(hands - goal, axis=-1)
+        touched = (~in_isi) & jnp.any(dist < cfg.touch_radius) & ~nonfinite
+        n = info["n"]
+        touch_reward = jnp.maximum(cfg.reward_floor, cfg.reward_decay ** n.astype(jnp.float32))
+
+        displacement = jnp.linalg.norm(hand - info["hand"])
+        per = jnp.where(params["move_penalty_per"] > 0.5, jnp.float32(cfg.substeps), jnp.float32(1.0))
+        penalty = info[LOOP]["penalty_coef"] * per * displacement
+        reward = jnp.where(touched, touch_reward, 0.0) - penalty
+
+        # Target bookkeeping: a touch starts the ISI; when the ISI ends the next target appears.
+        isi_decisions = jnp.ceil(params["isi"] / cfg.substeps).astype(jnp.int32)
+        isi_left = jnp.where(touched, isi_decisions, jnp.maximum(info["isi_left"] - 1, 0))
+        rng, key = jax.random.split(info["rng"])
+        appears = (in_isi & (isi_left == 0)) | (touched & (isi_decisions == 0))
+        new_active, new_next, new_pos = self._advance(key, info["next"], info["seq_pos"])
+        active = jnp.where(appears, new_active, info["active"])
+        nxt = jnp.where(appears, new_next, info["next"])
+        pos = jnp.where(appears, new_pos, info["seq_pos"])
+        n = jnp.where(appears, 0, jnp.where(in_isi | touched, n, n + 1))
+
+        t, truncated = self.clock(info, nonfinite)
+        done = (truncated | nonfinite).astype(jnp.float32)
+        reward = jnp.where(nonfinite, 0.0, reward)
+
+        dist_opt = jnp.linalg.norm(hand - self._optimal)
+        new_info = dict(info)
+        new_info.update(rng=rng, active=active, next=nxt, seq_pos=pos, n=n.astype(jnp.int32),
+                        isi_left=isi_left.astype(jnp.int32), t=t, hand=hand,
+                        truncation=truncated.astype(jnp.float32))
+        f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+        metrics = dict(state.metrics)  # keys that outer wrappers (e.g. brax's) added survive
+        metrics.update({
+            "touched": f32(touched),
+            "response_time": f32(jnp.where(touched, info["n"] + 1, 0)),
+            "displacement": f32(displacement),
+            "dist_optimal": f32(dist_opt),
+            "isi": f32(in_isi),
+            "isi_dist_optimal": f32(jnp.where(in_isi, dist_opt, 0.0)),
+            "penalty": f32(penalty),
+            "nonfinite": f32(nonfinite),
+        })
+        obs = self._obs(data, new_info)
+        obs = jnp.where(nonfinite, 0.0, obs)
+        return state.replace(pipeline_state=data, obs=obs, reward=f32(reward), done=done,
+                             metrics=metrics, info=new_info)
+
+    # ------------------------------------------------------------------ task pieces
+    def _draw_excluding(self, key: jax.Array, exclude: jax.Array) -> jax.Array:
+        logits = jnp.where(jnp.arange(self.config.num_targets) == exclude, -jnp.inf, self._log_probs)
+        return jax.random.categorical(key, logits).astype(jnp.int32)
+
+    def _first_targets(self, key: jax.Array):
+        """(active, next, sequence position) at episode start."""
+        if self._sequence is None:
+            k1, k2 = jax.random.split(key)
+            active = jax.random.categorical(k1, self._log_probs).astype(jnp.int32)
+            return active, self._draw_excluding(k2, active), jnp.int32(0)
+        length = self._sequence.shape[0]
+        pos = (jax.random.randint(key, (), 0, length) if self.config.random_phase else jnp.int32(0))
+        pos = pos.astype(jnp.int32)
+        return self._sequence[pos], self._sequence[(pos + 1) % length], pos
+
+    def _advance(self, key: jax.Array, nxt: jax.Array, pos: jax.Array):
+        """The next target becomes active; draw the one after it."""
+        if self._sequence is None:
+            return nxt, self._draw_excluding(key, nxt), pos
+        length = self._sequence.shape[0]
+        pos = (pos + 1) % length
+        return self._sequence[pos], self._sequence[(pos + 1) % length], pos
+
+    def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
+        goal = self._targets[info["active"]]
+        next_onehot = jax.nn.one_hot(info["next"], self.config.num_targets, dtype=jnp.float32)
+        hand = data.site_xpos[self._hand]
+        # hand_obs 'constant': the original's hand.transform.localPosition.
+        hand = jnp.where(info[LOOP]["params"]["hand_obs"] > 0.5, self._hand_local, hand)
+        obs = jnp.concatenate(self._arm_obs(data) + [
+            goal, hand, next_onehot,
+            (info["isi_left"] > 0).astype(jnp.float32)[None],
+        ])
+        return obs.astype(jnp.float32)
+
+    # ------------------------------------------------------------------ helpers for tests and rendering
+    def target_positions(self) -> np.ndarray:
+        return np.asarray(self._targets)

@@ -34,7 +34,7 @@ the outcome. Both coordinates are O(1) in their units over the reachable set (�
 dominates the Euclidean competence.
 
 Goals: as `goal_reacher.GoalReacher`. Every decision is one attempt; its goal is `info["goal"]`, and the next
-decision's goal is `info["goal_pending"]` (clipped into the box Y), which the training loop overwrites with the
+decision's goal is `info["loop"]["goal_pending"]` (clipped into the box Y), which the training loop overwrites with the
 sampler's draws before every step and `AutoReset` keeps across a reset for `after_reset`; nobody writing it
 leaves a uniform draw in Y there. The default Y = [−2, 2] m × [−π, π] rad extends beyond reach on purpose.
 
@@ -51,9 +51,6 @@ Observations (float32, no absolute x, y or heading in the primitive env):
     20-22   torso linear velocity in the heading frame (forward, left, up)
     23-25   torso angular velocity in the torso frame
     26-27   (cos ψ, sin ψ): the reward is along world x  goal (d, Δψ)
-
-`info["penalty_coef"]` exists only because the training loop writes its curriculum coefficient there before
-every step (the scan's carry must keep one structure); the walker ignores it.
 
 Non-finite physics (NaN/inf in qpos or qvel after a decision), as in the reacher: metrics['nonfinite'] = 1, the
 env is done, the observation is zeros, the reward is 0 (`Walker`) or the competence of not moving
@@ -73,10 +70,11 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from brax.envs.base import Env, State
+from brax.envs.base import State
 from mujoco import mjx
 
 from sra import goals as G
+from sra.envs.base import LOOP, EpisodeStat, GoalTask, MjxTask
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "xmls", "walker.xml")
 JOINTS = ("hip_fl", "knee_fl", "hip_fr", "knee_fr", "hip_bl", "knee_bl", "hip_br", "knee_br")
@@ -103,6 +101,16 @@ PRIMITIVE_METRICS = (
     "displacement",              # |torso xy(t+1) - xy(t)|
     "fallen",                    # 1.0 if the period ended fallen (diagnostic: no termination here)
     "nonfinite",
+)
+EPISODE_STATS = (
+    EpisodeStat("forward_velocity", "forward_velocity", per="length", label="forward velocity (m/s)"),
+    EpisodeStat("distance_moved", "displacement", per="length", label="torso distance moved per decision (m)"),
+    EpisodeStat("falls", "fallen", label="falls per episode"),
+)
+PRIMITIVE_STATS = (
+    EpisodeStat("touches", "touched", label="attempts within the success radius per episode"),
+    EpisodeStat("distance_moved", "displacement", per="length", label="torso distance moved per attempt (m)"),
+    EpisodeStat("distance_to_goal", "dist", per="length", label="distance of the outcome to the goal"),
 )
 
 
@@ -258,17 +266,18 @@ def wrap_angle(x: jax.Array) -> jax.Array:
     return (x + jnp.pi) % (2.0 * jnp.pi) - jnp.pi
 
 
-class Walker(Env):
+class Walker(MjxTask):
     """The quadruped walking forward on joint-target actions (brax `Env` interface, MJX physics)."""
 
+    episode_stats = EPISODE_STATS
+    step_metrics = STEP_METRICS
     action_joints = (0, 1) * 4
     """Joint group each action dimension drives (0 hips, proximal; 1 knees, distal): the maturation wrapper's
-    grouping, which the training loop's two command ranges (its 'shoulder' and 'elbow') then open."""
+    grouping, whose two command ranges (proximal, distal) the maturational clock opens."""
 
     def __init__(self, config: WalkerConfig = WalkerConfig()):
-        self.config = config.validate()
-        self.mj_model = load_model(config)
-        self.mjx_model = mjx.put_model(self.mj_model)
+        config = config.validate()
+        super().__init__(config, load_model(config))
         m = self.mj_model
         self._torso = m.body("torso").id
         lo, hi = m.jnt_range[1:, 0], m.jnt_range[1:, 1]
@@ -286,21 +295,11 @@ class Walker(Env):
     def action_size(self) -> int:
         return len(JOINTS)
 
-    @property
-    def backend(self) -> str:
-        return "mjx"
-
-    @property
-    def dt(self) -> float:
-        """Seconds per decision."""
-        return self.config.dt * self.config.substeps
-
     def reset(self, rng: jax.Array) -> State:
         rng, key = jax.random.split(rng)
         data = self._initial_data(key)
-        info = {"rng": rng, "t": jnp.int32(0), "penalty_coef": jnp.float32(0.0), "truncation": jnp.float32(0.0)}
-        metrics = {k: jnp.float32(0.0) for k in STEP_METRICS}
-        return State(data, self._obs(data, info), jnp.float32(0.0), jnp.float32(0.0), metrics, info)
+        info = {"rng": rng, "t": jnp.int32(0), "truncation": jnp.float32(0.0), LOOP: self.loop_inputs()}
+        return State(data, self._obs(data, info), jnp.float32(0.0), jnp.float32(0.0), self.zero_metrics(), info)
 
     def step(self, state: State, action: jax.Array) -> State:
         cfg = self.config
@@ -310,7 +309,7 @@ class Walker(Env):
         data = before.replace(ctrl=self._centre + self._half * u)
         data = jax.lax.scan(lambda d, _: (mjx.step(self.mjx_model, d), None), data, None, length=cfg.substeps)[0]
         data = mjx.kinematics(self.mjx_model, data)  # positions after the last integration
-        nonfinite = self._nonfinite(data)
+        nonfinite = self.nonfinite(data)
 
         move = jnp.where(nonfinite, 0.0, data.xpos[self._torso, :2] - before.xpos[self._torso, :2])
         velocity = move[0] / self.dt
@@ -319,10 +318,7 @@ class Walker(Env):
         reward = cfg.forward_reward_weight * velocity + jnp.where(fallen, 0.0, cfg.healthy_reward) - ctrl_cost
         reward = jnp.where(nonfinite, 0.0, reward)
 
-        # The clock wraps as the reacher's does, so an outer auto-reset that restores only the physics still ends
-        # every episode at the limit.
-        t = info["t"] % cfg.episode_length + 1
-        truncated = (t >= cfg.episode_length) & ~fallen & ~nonfinite
+        t, truncated = self.clock(info, nonfinite, ended=fallen)
         done = (truncated | fallen | nonfinite).astype(jnp.float32)
         new_info = dict(info, t=t, truncation=truncated.astype(jnp.float32))
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
@@ -348,10 +344,6 @@ class Walker(Env):
         qvel = data.qvel.at[6:].add(noise * jax.random.normal(k_v, (len(JOINTS),)))
         return mjx.kinematics(self.mjx_model, data.replace(qpos=qpos, qvel=qvel))
 
-    @staticmethod
-    def _nonfinite(data: mjx.Data) -> jax.Array:
-        return ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
-
     def _fallen(self, data: mjx.Data) -> jax.Array:
         up_z = data.xmat[self._torso, 2, 2]
         return (data.xpos[self._torso, 2] < self.config.min_height) | (up_z < self.config.min_up)
@@ -374,10 +366,11 @@ class Walker(Env):
         return state.pipeline_state.xpos[..., self._torso, :]
 
 
-class WalkerPrimitives(Walker):
+class WalkerPrimitives(Walker, GoalTask):
     """The quadruped reaching (displacement, heading change) goals with one motor primitive per decision."""
 
-    goal_conditioned = True
+    episode_stats = PRIMITIVE_STATS
+    step_metrics = PRIMITIVE_METRICS
     action_joints = (0, 1) * 12
     """Each primitive parameter (offset, amplitude, phase) belongs to its joint's group (0 hips, 1 knees): under
     the maturational clock a group's command range r clips all three to ±r. For offsets and amplitudes that
@@ -386,9 +379,6 @@ class WalkerPrimitives(Walker):
 
     def __init__(self, config: WalkerPrimitivesConfig = WalkerPrimitivesConfig()):
         super().__init__(config)
-        self.goal_lower = np.asarray(config.goal_lower, np.float32)
-        self.goal_upper = np.asarray(config.goal_upper, np.float32)
-        self._glo, self._ghi = jnp.asarray(self.goal_lower), jnp.asarray(self.goal_upper)
         self._reach = jnp.asarray([config.reach_displacement, config.reach_heading], jnp.float32)
         self._times = jnp.arange(config.period_substeps, dtype=jnp.float32) * config.dt
 
@@ -397,13 +387,9 @@ class WalkerPrimitives(Walker):
         return 3 * len(JOINTS)
 
     @property
-    def goal_dim(self) -> int:
-        return 2
-
-    @property
-    def dt(self) -> float:
-        """Seconds per decision: one primitive period."""
-        return self.config.dt * self.config.period_substeps
+    def decision_substeps(self) -> int:
+        """Physics steps per decision: one primitive period."""
+        return int(self.config.period_substeps)
 
     @property
     def fixed_episode_length(self) -> int:
@@ -415,9 +401,6 @@ class WalkerPrimitives(Walker):
         """[4, 2] the fixed-targets baseline's goals: half the reach forward, backward, turning left and right."""
         d, h = 0.5 * self.config.reach_displacement, 0.5 * self.config.reach_heading
         return np.asarray([[d, 0.0], [-d, 0.0], [0.0, h], [0.0, -h]], np.float32)
-
-    def uniform_goal(self, key: jax.Array) -> jax.Array:
-        return self._glo + jax.random.uniform(key, (2,)) * (self._ghi - self._glo)
 
     def reachable(self, goal: jax.Array) -> jax.Array:
         """Inside the ellipse of semi-axes (reach_displacement, reach_heading) (an estimate of what one period
@@ -445,8 +428,8 @@ class WalkerPrimitives(Walker):
         data = self._initial_data(k_data)
         goal = self.uniform_goal(k_goal)
         zero2 = jnp.zeros((2,), jnp.float32)
-        info = {"rng": rng, "goal": goal, "goal_pending": self.uniform_goal(k_pending), "outcome": zero2,
-                "t": jnp.int32(0), "penalty_coef": jnp.float32(0.0), "truncation": jnp.float32(0.0)}
+        info = {"rng": rng, "goal": goal, "outcome": zero2, "t": jnp.int32(0), "truncation": jnp.float32(0.0),
+                LOOP: {"goal_pending": self.uniform_goal(k_pending)}}
         zero = jnp.float32(0.0)
         metrics = {"goal": goal, "start": zero2, "outcome": zero2,
                    "competence": G.competence(goal, zero2, zero2, self.config.competence).astype(jnp.float32),
@@ -454,18 +437,13 @@ class WalkerPrimitives(Walker):
         metrics.update({k: zero for k in PRIMITIVE_METRICS if k not in metrics})
         return State(data, self._obs(data, info), zero, zero, metrics, info)
 
-    def after_reset(self, state: State) -> State:
-        """Start the (freshly reset) episode at `info['goal_pending']` and draw a new uniform pending goal.
-        `AutoReset` calls this on every env it resets (the pending goal survives the reset in its `keep`)."""
-        return self.with_goal(state, state.info["goal_pending"])
-
     def with_goal(self, state: State, goal: jax.Array) -> State:
         """A new attempt at `goal` [2] (clipped into Y) from the current posture; `info['outcome']` restarts at
         (0, 0)."""
         rng, key = jax.random.split(state.info["rng"])
-        goal = jnp.clip(jnp.asarray(goal, jnp.float32), self._glo, self._ghi)
-        info = dict(state.info, rng=rng, goal=goal, goal_pending=self.uniform_goal(key),
-                    outcome=jnp.zeros((2,), jnp.float32))
+        goal = self.clip_goal(goal)
+        info = dict(state.info, rng=rng, goal=goal, outcome=jnp.zeros((2,), jnp.float32),
+                    **{LOOP: dict(state.info[LOOP], goal_pending=self.uniform_goal(key))})
         return state.replace(obs=self._obs(state.pipeline_state, info), info=info)
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -480,7 +458,7 @@ class WalkerPrimitives(Walker):
 
         data, headings = jax.lax.scan(physics_step, before, self.primitive_targets(action))
         data = mjx.kinematics(self.mjx_model, data)  # the pose after the last integration
-        nonfinite = self._nonfinite(data)
+        nonfinite = self.nonfinite(data)
 
         headings = jnp.concatenate([headings, heading(data.xmat[self._torso])[None]])  # [period_substeps + 1]
         turn = jnp.sum(wrap_angle(jnp.diff(headings)))
@@ -493,21 +471,21 @@ class WalkerPrimitives(Walker):
         comp = G.competence(goal, outcome, start, cfg.competence)
         dist = jnp.linalg.norm(goal - outcome)
 
-        t = info["t"] % cfg.episode_length + 1
         # The episode's last attempt ends it as a termination, not a time-limit truncation: the episode *is* its
         # attempts (one from rest in the paper preset), nothing follows them, so PPO must not bootstrap a value of
         # the posture the last primitive left (a state no episode continues from) into that attempt's advantage.
-        last = (t >= cfg.episode_length) & ~nonfinite
+        t, last = self.clock(info, nonfinite)
         # The next decision is the next attempt, at the pending goal. On the episode's last decision the pending
         # goal stays for `after_reset` to start the next episode with.
         retarget = ~last & ~nonfinite
         rng, key = jax.random.split(info["rng"])
+        pending = info[LOOP]["goal_pending"]
         new_info = dict(info)
         new_info.update(
             rng=rng,
-            goal=jnp.where(retarget, jnp.clip(info["goal_pending"], self._glo, self._ghi), goal),
-            goal_pending=jnp.where(retarget, self.uniform_goal(key), info["goal_pending"]),
+            goal=jnp.where(retarget, self.clip_goal(pending), goal),
             outcome=outcome, t=t, truncation=jnp.float32(0.0),
+            **{LOOP: dict(info[LOOP], goal_pending=jnp.where(retarget, self.uniform_goal(key), pending))},
         )
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
         metrics = dict(state.metrics)

@@ -1,11 +1,11 @@
 """Wrappers that turn a single-episode env into what a training loop steps.
 
-`EpisodeStats` (per env) sums the env's per-decision signals (`STEP_METRICS`) into per-episode statistics
-kept in `info["episode"]` and reported in `metrics` under `ep_*` names; on the decision that ends an episode
-they are the whole episode's values. `AutoReset` (batched) restarts finished envs with a fresh `reset(rng)`,
-so every episode draws new randomness (a new target sequence, a new goal); brax's and Playground's
-auto-resets restore a cached first state and would replay the first episode's draws forever.
-`Batched` vmaps an env over a leading axis of envs.
+`EpisodeStats` (per env) sums the per-decision signals the env declares (`episode_stats`, sra.envs.base) over each
+episode, kept in `info["episode"]`, and reports the per-episode values in `metrics` as `ep_<name>` (plus
+`ep_<name>_num` / `ep_<name>_den` for pooled statistics); on the decision that ends an episode they are the whole
+episode's values. `AutoReset` (batched) restarts finished envs with a fresh `reset(rng)`, so every episode draws new
+randomness (a new target sequence, a new goal); brax's and Playground's auto-resets restore a cached first state and
+would replay the first episode's draws forever. `Batched` vmaps an env over a leading axis of envs.
 
 Stack for training: `AutoReset(Batched(EpisodeStats(env)))` — see `wrap_for_training`.
 """
@@ -18,31 +18,22 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
 
-# Per-episode statistics in `metrics` (the quantities of the paper's Figures 3-6).
-EPISODE_METRICS = (
-    "ep_return",                   # sum of rewards
-    "ep_touches",                  # targets touched
-    "ep_response_time",            # mean decisions from target onset to touch (0 if no touch)
-    "ep_response_time_sum",        # sum of response times (pool over episodes with ep_touches)
-    "ep_distance_moved",           # mean |delta hand| per decision
-    "ep_distance_to_optimal",      # mean distance of the hand to the optimal position, all decisions
-    "ep_isi_distance_to_optimal",  # the same over ISI decisions only (0 if none)
-    "ep_isi_decisions",            # decisions spent in the ISI
-    "ep_length",                   # decisions
-)
-
-_SUMS = ("return", "touched", "response_time", "displacement", "dist_optimal", "isi_dist_optimal", "isi",
-         "length")
+from sra.envs.base import LOOP, episode_stats_of, signals_of
 
 
 class EpisodeStats(Wrapper):
-    """Accumulates per-episode statistics of one env (use under `Batched`)."""
+    """Accumulates the env's declared per-episode statistics (use under `Batched`)."""
+
+    def __init__(self, env: Env):
+        super().__init__(env)
+        self.stats = episode_stats_of(env)
+        self.signals = signals_of(self.stats)
 
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
-        acc = {k: jnp.float32(0.0) for k in _SUMS}
+        acc = {k: jnp.float32(0.0) for k in self.signals}
         info = dict(state.info, episode=acc)
-        metrics = dict(state.metrics, **_episode_metrics(acc))
+        metrics = dict(state.metrics, **self._episode_metrics(acc))
         return state.replace(info=info, metrics=metrics)
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -50,28 +41,22 @@ class EpisodeStats(Wrapper):
         state = self.env.step(state, action)
         m = state.metrics
         zero = jnp.zeros_like(state.reward)
-        # Envs without a signal (e.g. test probes) count it as 0.
-        step = {k: m.get(k, zero) for k in ("touched", "response_time", "displacement", "dist_optimal",
-                                             "isi_dist_optimal", "isi")}
-        step.update({"return": state.reward, "length": jnp.ones_like(state.reward)})
-        acc = {k: acc[k] + step[k] for k in acc}
+        step = {"reward": state.reward, "length": jnp.ones_like(state.reward)}
+        acc = {k: acc[k] + step.get(k, m.get(k, zero)) for k in acc}
         info = dict(state.info, episode=acc)
-        return state.replace(info=info, metrics=dict(m, **_episode_metrics(acc)))
+        return state.replace(info=info, metrics=dict(m, **self._episode_metrics(acc)))
 
-
-def _episode_metrics(acc: dict) -> dict:
-    length = jnp.maximum(acc["length"], 1.0)
-    return {
-        "ep_return": acc["return"],
-        "ep_touches": acc["touched"],
-        "ep_response_time": acc["response_time"] / jnp.maximum(acc["touched"], 1.0),
-        "ep_response_time_sum": acc["response_time"],
-        "ep_distance_moved": acc["displacement"] / length,
-        "ep_distance_to_optimal": acc["dist_optimal"] / length,
-        "ep_isi_distance_to_optimal": acc["isi_dist_optimal"] / jnp.maximum(acc["isi"], 1.0),
-        "ep_isi_decisions": acc["isi"],
-        "ep_length": acc["length"],
-    }
+    def _episode_metrics(self, acc: dict) -> dict:
+        out = {}
+        for s in self.stats:
+            if s.per is None:
+                out[f"ep_{s.name}"] = acc[s.total]
+            else:
+                out[f"ep_{s.name}"] = acc[s.total] / jnp.maximum(acc[s.per], 1.0)
+            if s.pooled:
+                out[f"ep_{s.name}_num"] = acc[s.total]
+                out[f"ep_{s.name}_den"] = acc[s.per]
+        return out
 
 
 class Batched(Wrapper):
@@ -92,8 +77,9 @@ class Batched(Wrapper):
         return jax.vmap(self.env.step)(state, action)
 
 
-KEEP = ("penalty_coef", "truncation", "goal_pending", "joint_range", "params")
-"""Info keys that `AutoReset` carries over a reset by default (absent keys are skipped)."""
+KEEP = (LOOP, "truncation")
+"""Info keys that `AutoReset` carries over a reset by default (absent keys are skipped): the sub-dict the training
+loop writes, whole, and whether the finishing step hit the time limit."""
 
 
 class AutoReset(Wrapper):
@@ -101,11 +87,10 @@ class AutoReset(Wrapper):
 
     The returned state of a finished env carries the reset's physics, observation and info, and the
     finishing step's reward, done and metrics (so `ep_*` metrics there are the finished episode's).
-    Info keys in `keep` survive the reset: the env's traced `params` (`SequentialReacher.with_params`); the
-    curriculum's `penalty_coef`; `truncation`, which says
-    whether the finishing step hit the time limit (a learner bootstraps there instead of stopping); a goal
-    sampler's `goal_pending`, which the env's `after_reset` hook (if it has one) then makes the new episode's
-    goal; the maturational clock's `joint_range`.
+    Info keys in `keep` survive the reset: `info["loop"]`, everything the training loop writes (the curricula's
+    `penalty_coef`, a goal sampler's `goal_pending`, which the env's `after_reset` hook then makes the new episode's
+    goal, the maturational clock's `joint_range`, the env's traced `params`); and `truncation`, which says whether
+    the finishing step hit the time limit (a learner bootstraps there instead of stopping).
     An env with a `carry_over(prev, fresh)` method then says what of the finished episode runs on into the new one
     (the reacher's ISI in progress).
     `info["final_obs"]` is the observation the step produced before any reset, so a learner can bootstrap
@@ -175,7 +160,7 @@ def wrap_for_training(env: Env, num_envs: int, action_ranges: bool = False) -> E
 
 class ActionRange(Wrapper):
     """Limits each joint's command range (McSAGG's maturational constraint): a_d ← clip(a_d, −r_j, r_j) for
-    every action dimension d of joint j, with r = `info["joint_range"]` [J] (1.0 = the full range).
+    every action dimension d of joint j, with r = `info["loop"]["joint_range"]` [J] (1.0 = the full range).
 
     The env declares which joint each action dimension drives in `action_joints` (the reacher: (0, 0, 1, 1),
     shoulder then elbow). `reset` opens every joint fully; the training loop writes r_j(ψ) before every step
@@ -193,8 +178,9 @@ class ActionRange(Wrapper):
 
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
-        return state.replace(info=dict(state.info, joint_range=jnp.ones((self.num_joints,), jnp.float32)))
+        loop = dict(state.info.get(LOOP, {}), joint_range=jnp.ones((self.num_joints,), jnp.float32))
+        return state.replace(info=dict(state.info, **{LOOP: loop}))
 
     def step(self, state: State, action: jax.Array) -> State:
-        r = state.info["joint_range"][..., self._index]
+        r = state.info[LOOP]["joint_range"][..., self._index]
         return self.env.step(state, jnp.clip(action, -r, r))

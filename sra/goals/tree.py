@@ -1,4 +1,4 @@
-"""Goal samplers: SAGG-RIAC and R-IAC region trees, uniform and fixed-target baselines, the maturational clock.
+"""The region tree of SAGG-RIAC and R-IAC: pure, jittable, vmappable.
 
 Every sampler is three pure functions over a pytree state (it lives in the training state, so vmapping training
 over learners gives each learner its own tree):
@@ -52,11 +52,9 @@ Design choices the spec leaves open:
 - Goals passed to `update` are clipped into Y before they are routed to a region.
 """
 
-from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Callable, Dict, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -64,8 +62,9 @@ import numpy as np
 from flax import struct
 from jax import lax
 
+from sra.goals.competence import COMPETENCE_KINDS  # noqa: F401  (SaggConfig validates its competence kind)
+
 MODES = ("sagg", "riac")
-COMPETENCE_KINDS = ("normalized", "squared")
 
 
 def _concrete(x):
@@ -546,202 +545,3 @@ def update(state: SaggState, goals, competences, params: SaggParams | None = Non
     return state
 
 
-def competence(goal, outcome, start, kind: str = "normalized") -> jax.Array:
-    """Competence of reaching `outcome` when aiming at `goal` from `start` (all [..., D]); returns [...].
-
-    'normalized': Γ = −‖goal − outcome‖ / ‖start − goal‖ clipped to [−1, 0] (0: reached; −1: no closer than the
-    start). 'squared': −‖goal − outcome‖²."""
-    miss = jnp.linalg.norm(jnp.asarray(goal) - outcome, axis=-1)
-    if kind == "normalized":
-        scale = jnp.maximum(jnp.linalg.norm(jnp.asarray(start) - goal, axis=-1), 1e-8)
-        return jnp.clip(-miss / scale, -1.0, 0.0)
-    if kind == "squared":
-        return -(miss**2)
-    raise ValueError(f"competence kind={kind!r} is unknown; valid: {COMPETENCE_KINDS}")
-
-
-# ------------------------------------------------------------------------------------------------ baselines
-
-
-@struct.dataclass
-class UniformState:
-    lower: jax.Array  # [D]
-    upper: jax.Array  # [D]
-
-
-def uniform_init(lower, upper) -> UniformState:
-    """Goals uniform in the box lower, upper: [D]."""
-    return UniformState(*_box(lower, upper))
-
-
-def uniform_sample(key, state: UniformState, n: int, params=None) -> jax.Array:
-    """[n, D] goals uniform in the box."""
-    u = jax.random.uniform(key, (n, state.lower.shape[0]))
-    return state.lower + u * (state.upper - state.lower)
-
-
-def uniform_update(state: UniformState, goals, competences, params=None) -> UniformState:
-    return state
-
-
-@struct.dataclass
-class TargetsState:
-    targets: jax.Array  # [K, D]
-    probs: jax.Array  # [K]
-
-
-def targets_init(targets, probs=None) -> TargetsState:
-    """Fixed goals: targets [K, D], drawn with probabilities probs [K] (uniform if None)."""
-    targets = jnp.asarray(targets, dtype=float)
-    if targets.ndim != 2 or targets.shape[0] < 1:
-        raise ValueError(f"targets must have shape [K >= 1, D]; got {targets.shape}")
-    k = targets.shape[0]
-    probs = jnp.full((k,), 1.0 / k) if probs is None else jnp.asarray(probs, dtype=float)
-    p = _concrete(probs)
-    if probs.shape != (k,) or (p is not None and (np.any(p < 0) or not np.isclose(p.sum(), 1.0, atol=1e-6))):
-        raise ValueError(f"target probs={probs} must have shape ({k},), be >= 0 and sum to 1")
-    return TargetsState(targets=targets, probs=probs)
-
-
-def targets_sample(key, state: TargetsState, n: int, params=None) -> jax.Array:
-    """[n, D] goals, each one of the targets."""
-    return state.targets[jax.random.categorical(key, jnp.log(state.probs), shape=(n,))]
-
-
-def targets_update(state: TargetsState, goals, competences, params=None) -> TargetsState:
-    return state
-
-
-# ------------------------------------------------------------------------------------------------ maturation
-
-
-@struct.dataclass
-class MaturationParams:
-    """Traced parameters of the maturational clock (McSAGG, Baranes & Oudeyer 2010)."""
-
-    rates: jax.Array
-    """[J] k_i, how fast each joint's range opens with ψ; strictly decreasing, proximal joint first."""
-    r_min: float = 0.0
-    """Smallest command range of any joint (as a fraction of its full range)."""
-    psi0: float = 0.1
-    """ψ at the start."""
-    lam: float = 1.0
-    """λ, gain from competence progress to ψ increments."""
-    maxinc: float = 0.01
-    """Largest increment of ψ per update."""
-
-    def __post_init__(self):
-        rates = _concrete(self.rates)
-        if rates is not None and (rates.ndim < 1 or np.any(rates <= 0) or np.any(np.diff(rates, axis=-1) >= 0)):
-            raise ValueError(
-                f"MaturationParams.rates={self.rates} must be a [J] array of positive, strictly decreasing rates "
-                "(k_1 > k_2 > ... > 0, proximal joint first)"
-            )
-        for name, lo, hi in (("r_min", 0, 1), ("psi0", 0, 1), ("lam", 0, np.inf), ("maxinc", 0, np.inf)):
-            v = _concrete(getattr(self, name))
-            if v is not None and np.any((v < lo) | (v > hi)):
-                raise ValueError(f"MaturationParams.{name}={getattr(self, name)} must be in [{lo}, {hi}]")
-
-
-@struct.dataclass
-class MaturationState:
-    psi: jax.Array  # [] maturational time ψ in [0, 1]
-    recent: jax.Array  # [W] latest competences, oldest first; the last `count` are real
-    count: jax.Array  # [] int32
-    progress: jax.Array  # [] competence progress CP of the last update
-
-
-def maturation_init(params: MaturationParams, window: int = 20) -> MaturationState:
-    """A clock at ψ = psi0 that measures competence progress over the `window` (even, ≥ 2) latest competences."""
-    if window < 2 or window % 2:
-        raise ValueError(f"maturation window={window!r} must be even and >= 2 (it is cut into two halves)")
-    return MaturationState(
-        psi=jnp.asarray(params.psi0, dtype=float),
-        recent=jnp.zeros((window,)),
-        count=jnp.zeros((), jnp.int32),
-        progress=jnp.zeros(()),
-    )
-
-
-def maturation_update(state: MaturationState, competences, params: MaturationParams, valid=None) -> MaturationState:
-    """Push competences [n] (oldest first); then ψ ← min(1, ψ + min(maxinc, λ·CP)) if CP > 0, else ψ stays.
-
-    CP = (Σ newer half − Σ older half) / w over the w latest competences (the window, or what there is so far),
-    the signed form of SAGG's interest: positive when competence improves.
-
-    valid: optional [n] mask; only those competences are pushed, in order. With none valid the clock is left
-    as it was (the same window must not grow ψ twice)."""
-    w = state.recent.shape[0]
-    competences = jnp.asarray(competences, state.recent.dtype).reshape(-1)
-    if valid is None:
-        n = competences.shape[0]
-        recent = jnp.concatenate([state.recent, competences])[-w:]
-    else:
-        n, (competences,) = compact(jnp.asarray(valid).reshape(-1), competences)
-        # The w latest of recent ++ competences[:n] are entries [n, n + w) of the concatenation.
-        recent = lax.dynamic_slice(jnp.concatenate([state.recent, competences]), (n,), (w,))
-    count = jnp.minimum(state.count + n, w)
-    cp = _progress(recent, jnp.arange(w) >= w - count, w)
-    grow = (cp > 0) & (n > 0)
-    psi = jnp.where(grow, jnp.minimum(1.0, state.psi + jnp.minimum(params.maxinc, params.lam * cp)), state.psi)
-    return MaturationState(psi=psi, recent=recent, count=count, progress=cp)
-
-
-def joint_ranges(psi, rates, r_min=0.0) -> jax.Array:
-    """Command range of each joint, r_i(ψ) = clip(k_i·ψ, r_min, 1): [J] for a scalar ψ ([..., J] for ψ [...]).
-
-    Linear in ψ until it saturates, so with k_1 > k_2 > ... the proximal joint opens first and reaches its full
-    range at ψ = 1/k_1; a joint with k_i ≥ 1 is fully open at ψ = 1."""
-    return jnp.clip(jnp.asarray(psi)[..., None] * rates, r_min, 1.0)
-
-
-def sensor_noise(psi, eps_min, eps_max) -> jax.Array:
-    """Sensor noise level ε(ψ) = ε_max − (ε_max − ε_min)·ψ, falling from ε_max at birth to ε_min at maturity."""
-    return eps_max - (eps_max - eps_min) * psi
-
-
-# ------------------------------------------------------------------------------------------------ common interface
-
-
-SAMPLERS = ("sagg", "riac", "uniform", "fixed")
-
-
-class Sampler(NamedTuple):
-    """One goal sampler behind the interface the training loop uses (all pure; `n` static)."""
-
-    kind: str
-    init: Callable[[], Any]
-    """() -> state"""
-    sample: Callable[..., jax.Array]
-    """(key, state, n, params: SaggParams) -> goals [n, D]"""
-    update: Callable[..., Any]
-    """(state, goals [n, D], competences [n], params, valid [n] | None) -> state"""
-    stats: Callable[[Any], Dict[str, jax.Array]]
-    """state -> {n_leaves, n_splits, capacity_hits, points_inserted}: scalars"""
-
-
-def _baseline_stats(state) -> Dict[str, jax.Array]:
-    zero = jnp.zeros((), jnp.int32)
-    return {"n_leaves": jnp.ones((), jnp.int32), "n_splits": zero, "capacity_hits": zero, "points_inserted": zero}
-
-
-def make_sampler(kind: str, lower, upper, targets=None, config: SaggConfig | None = None) -> Sampler:
-    """The sampler `kind` over the goal box lower, upper [D]: 'sagg' / 'riac' (a region tree with `config`, whose
-    mode is set to `kind`), 'uniform' (in the box) or 'fixed' (uniformly one of `targets` [K, D])."""
-    if kind in ("sagg", "riac"):
-        dim = int(np.asarray(lower).shape[0])
-        config = dataclasses.replace(config or SaggConfig(dim=dim), mode=kind)
-        if config.dim != dim:
-            raise ValueError(f"SaggConfig.dim={config.dim} but the goal box is {dim}-D")
-        tree_stats = lambda s: {k: v for k, v in stats(s).items()  # noqa: E731
-                                if k in ("n_leaves", "n_splits", "capacity_hits", "points_inserted")}
-        return Sampler(kind, lambda: init(config, lower, upper), sample, update, tree_stats)
-    if kind == "uniform":
-        return Sampler(kind, lambda: uniform_init(lower, upper), uniform_sample,
-                       lambda s, g, c, p=None, valid=None: s, _baseline_stats)
-    if kind == "fixed":
-        if targets is None:
-            raise ValueError("the 'fixed' goal sampler needs the task's targets [K, D]")
-        return Sampler(kind, lambda: targets_init(targets), targets_sample,
-                       lambda s, g, c, p=None, valid=None: s, _baseline_stats)
-    raise ValueError(f"unknown goal sampler {kind!r}; valid: {', '.join(SAMPLERS)}")

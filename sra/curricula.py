@@ -1,0 +1,288 @@
+"""Curricula: what changes an env's inputs over training, as plug-ins the training loop composes.
+
+A curriculum is an object of pure functions (its state lives in `TrainState.curricula[name]`):
+
+    init(hyper, key, env_state)                     -> (state, key, env_state)   once, at the learner's birth
+    start_rollout(state, key, hyper)                -> (plan, xs, key)           before each rollout
+    before_step(state, plan, x, env_state, ctx, hyper) -> {loop input: [num_envs, ...]}   before every decision
+    record(env_state)                               -> {name: [num_envs, ...]}  after every decision (into traj)
+    after_rollout(state, traj, plan, ctx, hyper)    -> (state, {metric: scalar})         once per update
+
+`xs` (or None) is scanned over the rollout's decisions (`x` its row); `ctx` holds the learner's counters
+(`steps`, `episodes`: before the decision in `before_step`, after the rollout in `after_rollout`); what
+`before_step` returns is written into the env's `info["loop"]` (which `AutoReset` keeps), and `traj` holds, per
+decision, what `before_step` wrote (`traj["written"]`) and what `record` returned (`traj["record"]`).
+`curricula_for(config, env)` builds the ones that apply: `PenaltyOnset` where the env takes a `penalty_coef`,
+`GoalCurriculum` (goal sampler + optional maturational clock) where `config.goals` names a sampler.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Dict, NamedTuple, Tuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from sra import goals as G
+from sra.config import SWITCH_SAMPLERS, Config, Hyper
+from sra.envs.base import ATTEMPT_METRICS, LOOP, loop_inputs_of
+
+
+def penalty_coefficients(current: jax.Array, starting: jax.Array, steps, episodes, hyper: Hyper) -> jax.Array:
+    """[num_envs] movement-penalty coefficients for the next decision (the curriculum's lesson 2), from each env's
+    `current` coefficient, whether it is at an episode's first decision (`starting`), the learner's step count and
+    its finished episodes.
+
+    hyper.onset_gating = 0: every env has `hyper.penalty` from learner step `hyper.onset` on. 1: as ML-Agents 0.17
+    applied its curriculum: the lesson changes only once `hyper.min_lesson_length` episodes have finished (and the
+    onset is reached), and each env reads the new value at its next episode start (`OnEpisodeBegin` ->
+    `SetResetParameters` in the original). ML-Agents 0.17 forced that start at once (its trainer controller resets
+    every env on a lesson change: `reset_env_if_ready` -> `end_trainer_episodes`); with all envs' episodes aligned,
+    as here, the two coincide whenever the change falls on an episode boundary (any onset that is a multiple of
+    num_envs x episode length, e.g. all the paper's)."""
+    on = steps >= hyper.onset
+    gated = hyper.onset_gating > 0.5
+    on = on & (~gated | (episodes >= hyper.min_lesson_length))
+    target = jnp.broadcast_to(jnp.where(on, hyper.penalty, 0.0).astype(jnp.float32), current.shape)
+    return jnp.where(gated & ~starting, current, target)
+
+
+class PenaltyOnset:
+    """The critical-period curriculum: lesson 1 without, lesson 2 with the movement penalty (`hyper.onset`,
+    `hyper.penalty`, `hyper.onset_gating`). Metrics: `penalty_coef` (the mean coefficient at the rollout's end) and
+    `lesson` (1 + the share of envs in lesson 2)."""
+
+    name = "penalty"
+    metrics = ("penalty_coef", "lesson")
+
+    def init(self, hyper: Hyper, key, env_state):
+        return None, key, env_state
+
+    def start_rollout(self, state, key, hyper: Hyper):
+        return None, None, key
+
+    def before_step(self, state, plan, x, env_state, ctx, hyper: Hyper) -> Dict[str, jax.Array]:
+        starting = env_state.info["episode"]["length"] == 0  # EpisodeStats: no decision taken in this episode
+        current = env_state.info[LOOP]["penalty_coef"]
+        return {"penalty_coef": penalty_coefficients(current, starting, ctx["steps"], ctx["episodes"], hyper)}
+
+    def record(self, env_state) -> Dict[str, jax.Array]:
+        return {}
+
+    def after_rollout(self, state, traj, plan, ctx, hyper: Hyper):
+        # With the ML-Agents gating the lesson is per env: the share whose last decision carried the penalty.
+        gated_share = (traj["written"]["penalty_coef"][-1] > 0).mean()
+        lesson = jnp.where((hyper.onset_gating > 0.5) & (hyper.penalty > 0), gated_share,
+                           (ctx["steps"] >= hyper.onset).astype(jnp.float32))
+        return state, {"penalty_coef": lesson * hyper.penalty, "lesson": lesson + 1.0}
+
+
+class GoalState(NamedTuple):
+    sampler: Any      # the sampler's state (a tuple over SWITCH_SAMPLERS with goals='switch')
+    maturation: Any   # G.MaturationState with config.maturation, else None
+
+
+def sampler_params(hyper: Hyper) -> G.SaggParams:
+    return G.SaggParams(hyper.goal_p_mode1, hyper.goal_p_mode2, hyper.goal_p_mode3, hyper.goal_sigma)
+
+
+def maturation_params(hyper: Hyper) -> G.MaturationParams:
+    return G.MaturationParams(rates=jnp.stack([hyper.mat_rate_proximal, hyper.mat_rate_distal], -1),
+                              r_min=hyper.mat_r_min, psi0=hyper.mat_psi0, lam=hyper.mat_lam,
+                              maxinc=hyper.mat_maxinc)
+
+
+def joint_range(mat: G.MaturationState, hyper: Hyper) -> jax.Array:
+    """[2] command ranges (proximal, distal) at the clock's ψ; full where `hyper.maturation` is 0."""
+    p = maturation_params(hyper)
+    r = G.joint_ranges(mat.psi, p.rates, p.r_min)
+    return jnp.where(hyper.maturation > 0.5, r, jnp.ones_like(r))
+
+
+class GoalCurriculum:
+    """Goals from a sampler (sra.goals) for a goal task (sra.envs.base.GoalTask), and McSAGG's maturational clock.
+
+    The sampler's tree is fixed during a rollout, so `start_rollout` draws the rollout's goals in one call, one per
+    env and decision ([rollout_length, num_envs, D], the same distribution as a draw before every step), and
+    `before_step` writes the step's row into `goal_pending` (the env starts each new attempt there). After the
+    rollout the finished attempts' (goal, competence) pairs, in time order, are compacted into a fixed buffer of
+    num_envs x goals_per_episode x (⌈rollout_length / episode_length⌉ + 1) entries with a validity mask (overflow is
+    counted in `attempts_dropped`) and fed to the sampler's masked `update`. `goals='switch'` holds the three
+    samplers of `SWITCH_SAMPLERS`; each learner draws from the one its traced `hyper.goal_sampler` names, and every
+    learner's outcomes also go into its own SAGG tree (for a uniform or fixed learner an observer).
+
+    With `config.maturation` the clock's ranges r_i(ψ) (`joint_range`, proximal rate > distal rate) are written
+    into `joint_range` before every step (the `ActionRange` wrapper applies them) and ψ grows with the finished
+    attempts' competence progress (`G.maturation_update`); `hyper.maturation` = 0 keeps the ranges full while the
+    clock still runs."""
+
+    name = "goals"
+    metrics = ("goal_reachable_frac", "attempt_reachable_frac", "competence", "attempts", "attempts_dropped",
+               "goal_leaves", "goal_splits", "goal_capacity_hits", "goal_points")
+    maturation_metrics = ("psi", "competence_progress", "range_proximal", "range_distal")
+
+    def __init__(self, config: Config, env, num_envs: int, after_reset: Callable):
+        if not getattr(env, "goal_conditioned", False):
+            raise ValueError(f"goals={config.goals!r} needs a goal-conditioned env (e.g. goal_reacher, "
+                             f"walker_primitives); env {config.env!r} has no goals. Use goals='none' for it.")
+        self.config, self.env, self.num_envs = config, env, num_envs
+        self.after_reset = after_reset
+        self.switch = config.goals == "switch"
+        self.maturation = config.maturation
+        tree = G.SaggConfig(dim=env.goal_dim, max_leaves=config.goal_max_leaves, g_max=config.goal_g_max,
+                            zeta=config.goal_zeta, n_candidates=config.goal_candidates,
+                            competence=env.competence_kind)
+        kinds = SWITCH_SAMPLERS if self.switch else (config.goals,)
+        self.samplers = [G.make_sampler(k, env.goal_lower, env.goal_upper, env.fixed_targets(), tree) for k in kinds]
+        length = env.fixed_episode_length or env.config.episode_length
+        # At most goals_per_episode attempts per episode, and ⌈T / L⌉ + 1 episodes touch a rollout of T.
+        self.capacity = num_envs * env.goals_per_episode * (math.ceil(config.rollout_length / length) + 1)
+        if self.maturation:
+            self.metrics = self.metrics + self.maturation_metrics
+
+    # ------------------------------------------------------------------ the samplers behind one face
+    def _init_samplers(self):
+        return tuple(s.init() for s in self.samplers) if self.switch else self.samplers[0].init()
+
+    def sample(self, key, sampler_state, n: int, hyper: Hyper) -> jax.Array:
+        params = sampler_params(hyper)
+        if not self.switch:
+            return self.samplers[0].sample(key, sampler_state, n, params)
+        draws = jnp.stack([s.sample(key, st, n, params) for s, st in zip(self.samplers, sampler_state)])
+        which = jnp.clip(jnp.round(hyper.goal_sampler).astype(jnp.int32), 0, len(self.samplers) - 1)
+        return draws[which]
+
+    def _update(self, sampler_state, goals, comps, valid, hyper: Hyper):
+        params = sampler_params(hyper)
+        if not self.switch:
+            return self.samplers[0].update(sampler_state, goals, comps, params, valid)
+        return tuple(s.update(st, goals, comps, params, valid) for s, st in zip(self.samplers, sampler_state))
+
+    def tree(self, state: GoalState):
+        """The SAGG tree of a learner (the observer tree under 'switch')."""
+        return state.sampler[0] if self.switch else state.sampler
+
+    # ------------------------------------------------------------------ the curriculum
+    def init(self, hyper: Hyper, key, env_state):
+        key, k_goal = jax.random.split(key)
+        sampler_state = self._init_samplers()
+        # The first episodes' goals come from the sampler too (an empty tree draws uniformly).
+        first = self.sample(k_goal, sampler_state, self.num_envs, hyper)
+        loop = dict(env_state.info[LOOP], goal_pending=first)
+        env_state = self.after_reset(env_state.replace(info=dict(env_state.info, **{LOOP: loop})))
+        mat = G.maturation_init(maturation_params(hyper), self.config.maturation_window) if self.maturation else None
+        return GoalState(sampler_state, mat), key, env_state
+
+    def start_rollout(self, state: GoalState, key, hyper: Hyper):
+        horizon = self.config.rollout_length
+        key, k_goal = jax.random.split(key)
+        pending = self.sample(k_goal, state.sampler, horizon * self.num_envs, hyper).reshape(horizon, self.num_envs, -1)
+        plan = {"pending": pending}
+        if self.maturation:
+            plan["ranges"] = jnp.broadcast_to(joint_range(state.maturation, hyper), (self.num_envs, 2))
+        return plan, pending, key
+
+    def before_step(self, state, plan, x, env_state, ctx, hyper: Hyper) -> Dict[str, jax.Array]:
+        written = {"goal_pending": x}
+        if self.maturation:
+            written["joint_range"] = plan["ranges"]
+        return written
+
+    def record(self, env_state) -> Dict[str, jax.Array]:
+        return {k: env_state.metrics[k] for k in ATTEMPT_METRICS}
+
+    def after_rollout(self, state: GoalState, traj, plan, ctx, hyper: Hyper):
+        att = traj["record"]
+        dim, capacity = self.env.goal_dim, self.capacity
+        g = att["goal"].reshape(-1, dim)  # [T * B, D], time-major: the buffer keeps time order
+        c = att["competence"].reshape(-1)
+        done = att["attempt_done"].reshape(-1) > 0
+        n = done.sum()
+        slot = jnp.where(done, jnp.cumsum(done) - 1, capacity)  # beyond the buffer: dropped
+        buf_g = jnp.zeros((capacity, dim), g.dtype).at[slot].set(g, mode="drop")
+        buf_c = jnp.zeros((capacity,), c.dtype).at[slot].set(c, mode="drop")
+        valid = jnp.arange(capacity) < n
+        sampler_state = self._update(state.sampler, buf_g, buf_c, valid, hyper)
+        per_attempt = lambda x: jnp.where(n > 0, (x * done).sum() / jnp.maximum(n, 1), jnp.nan)  # noqa: E731
+        st = self.samplers[0].stats(sampler_state[0] if self.switch else sampler_state)
+        metrics = {
+            "goal_reachable_frac": self.env.reachable(plan["pending"]).mean(),
+            "attempt_reachable_frac": per_attempt(att["reachable"].reshape(-1)),
+            "competence": per_attempt(c),
+            "attempts": n,
+            "attempts_dropped": jnp.maximum(n - capacity, 0),
+            "goal_leaves": st["n_leaves"], "goal_splits": st["n_splits"],
+            "goal_capacity_hits": st["capacity_hits"], "goal_points": st["points_inserted"],
+        }
+        mat = state.maturation
+        if self.maturation:
+            mat = G.maturation_update(mat, buf_c, maturation_params(hyper), valid)
+            ranges = plan["ranges"][0]
+            metrics.update(psi=mat.psi, competence_progress=mat.progress, range_proximal=ranges[0],
+                           range_distal=ranges[1])
+        return GoalState(sampler_state, mat), {k: jnp.asarray(v, jnp.float32) for k, v in metrics.items()}
+
+    def evaluator(self, act: Callable, wrap_env: Callable) -> Callable:
+        """evaluate(learner_state, goal_state, hyper, goals [G, D]) -> {'eval_error', 'eval_closest': [G]}: the
+        deterministic policy `act(learner, obs)`'s final and closest distance of `env.achieved` to each goal over one
+        episode, with the body as it is at that age (McSAGG: the clock's current joint ranges)."""
+        env, maturation = self.env, self.maturation
+
+        def evaluate(learner, state: GoalState, hyper: Hyper, goals: jax.Array) -> Dict[str, jax.Array]:
+            n = goals.shape[0]
+            ev = wrap_env(n)
+            s = ev.reset(jax.random.split(jax.random.PRNGKey(0), n))  # the arm starts at rest whatever the key
+            s = jax.vmap(env.with_goal)(s, goals)
+            written = {"goal_pending": goals}  # a touch that retargets keeps the same goal
+            if maturation:
+                written["joint_range"] = jnp.broadcast_to(joint_range(state.maturation, hyper), (n, 2))
+
+            def body(carry, _):
+                s, best = carry
+                s = s.replace(info=dict(s.info, **{LOOP: dict(s.info[LOOP], **written)}))
+                s = ev.step(s, act(learner, s.obs))
+                return (s, jnp.minimum(best, jnp.linalg.norm(env.achieved(s) - goals, axis=-1))), None
+
+            start = jnp.linalg.norm(env.achieved(s) - goals, axis=-1)
+            (s, best), _ = jax.lax.scan(body, (s, start), None, length=env.config.episode_length)
+            return {"eval_error": jnp.linalg.norm(env.achieved(s) - goals, axis=-1), "eval_closest": best}
+
+        return evaluate
+
+
+def curricula_for(config: Config, env, num_envs: int, after_reset: Callable) -> Tuple:
+    """The curricula that apply to `env` under `config`, in the order the loop runs them."""
+    out = []
+    if "penalty_coef" in loop_inputs_of(env):
+        out.append(PenaltyOnset())
+    if config.goals != "none":
+        out.append(GoalCurriculum(config, env, num_envs, after_reset))
+    return tuple(out)
+
+
+def check_hyper(config: Config, hyper: Hyper, env) -> None:
+    """Host-side check of the traced curriculum and env parameters (any leading learner axis): a ValueError naming
+    the value, before anything is compiled."""
+    h = jax.device_get(hyper)
+    a = lambda x: np.asarray(x, np.float64)  # noqa: E731
+    if h.env:
+        traced = tuple(getattr(env, "traced_params", ()))
+        unknown = sorted(set(h.env) - set(traced))
+        if unknown:
+            raise ValueError(f"Hyper.env sets {unknown}, which env {config.env!r} cannot vary per learner; "
+                             f"valid: {', '.join(traced) or 'none'}")
+    if np.any(a(h.min_lesson_length) < 0) or np.any(~np.isin(a(h.onset_gating), (0.0, 1.0))):
+        raise ValueError(f"Hyper.onset_gating must be 0 or 1 and min_lesson_length >= 0; got "
+                         f"{np.unique(a(h.onset_gating)).tolist()}, {np.unique(a(h.min_lesson_length)).tolist()}")
+    if config.goals != "none":
+        G.SaggParams(a(h.goal_p_mode1), a(h.goal_p_mode2), a(h.goal_p_mode3), a(h.goal_sigma))
+    if config.goals == "switch":
+        which = a(h.goal_sampler)
+        if np.any((which != np.round(which)) | (which < 0) | (which >= len(SWITCH_SAMPLERS))):
+            raise ValueError(f"Hyper.goal_sampler={which.tolist()} must index {SWITCH_SAMPLERS} (0, 1 or 2)")
+    if config.maturation:
+        G.MaturationParams(rates=np.stack([a(h.mat_rate_proximal), a(h.mat_rate_distal)], -1), r_min=a(h.mat_r_min),
+                           psi0=a(h.mat_psi0), lam=a(h.mat_lam), maxinc=a(h.mat_maxinc))
+

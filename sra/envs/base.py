@@ -1,0 +1,228 @@
+"""The env contract: what the training loop, the wrappers and the studies may rely on, and nothing more.
+
+Every sra env is a brax `Env` (`reset(rng) -> State`, `step(state, action) -> State`, `observation_size`,
+`action_size`), so brax's and MuJoCo Playground's tools drive it too. On top of that an env *declares*:
+
+- `episode_stats`: the per-episode statistics `EpisodeStats` accumulates (`EpisodeStat`: a per-decision signal of
+  `State.metrics` summed over the episode, optionally divided by another sum) and the training loop reports per
+  update. `return` and `length` are always there. Nothing outside the env lists an env's metric names.
+- `loop_inputs()`: the values the training loop (its curricula) may write before every step, with the defaults
+  `reset` puts there: they live in `info["loop"]`, one sub-dict that `AutoReset` keeps whole over a reset. E.g. the
+  reacher's `penalty_coef` (the movement-penalty curriculum) and `params` (its traced fields); a goal task's
+  `goal_pending` (the goal sampler); `joint_range` (the maturational clock, added by `ActionRange`).
+- `traced_params`: fields of its config that may vary per learner inside one program (`Hyper.env`), read from
+  `info["loop"]["params"]`; `with_params(state, params)` installs a learner's values.
+- `fixed_episode_length`: set when every episode lasts exactly that many decisions (the loop may then reset on a
+  schedule).
+- optional hooks `after_reset(state)` (a goal task starts the episode at its pending goal) and
+  `carry_over(prev, fresh)` (what of a finished episode runs on into the next, e.g. the reacher's ISI).
+
+`MjxTask` (after Playground's `MjxEnv`) holds what every MJX task shares: the model and its MJX copy, `dt`, the
+non-finite check and the episode clock. `GoalTask` adds the goal-space contract SAGG-RIAC and the evaluation
+need: `goal_dim`, `goal_lower` / `goal_upper`, `uniform_goal`, `fixed_targets`, `reachable`, `achieved`,
+`with_goal`, the competence kind and `goals_per_episode`; its step reports the per-attempt metrics
+`ATTEMPT_METRICS` (goal, competence, attempt_done, reachable) that the goal curriculum feeds to the sampler.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from typing import Dict, Optional, Tuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+LOOP = "loop"
+"""The info sub-dict the training loop writes and `AutoReset` keeps."""
+
+ATTEMPT_METRICS = ("goal", "competence", "attempt_done", "reachable")
+"""Per-decision metrics of a goal task that describe the attempt the decision finished (if `attempt_done`)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeStat:
+    """A per-episode statistic: the episode's sum of the per-decision signal `total` (a key of `State.metrics`,
+    or 'reward'), divided by the episode's sum of `per` ('length' = decisions) when given.
+
+    Per update the loop reports the mean over the episodes that finished in it, or with `pooled` the ratio of the
+    sums over those episodes (e.g. response time: all touches' response times / all touches)."""
+
+    name: str
+    total: str
+    per: Optional[str] = None
+    pooled: bool = False
+    label: str = ""
+
+
+RETURN = EpisodeStat("return", "reward", label="return per episode")
+LENGTH = EpisodeStat("length", "length", label="decisions per episode")
+
+
+def episode_stats_of(env) -> Tuple[EpisodeStat, ...]:
+    """`return`, `length` and what the env declares (nothing for a plain brax env)."""
+    declared = tuple(getattr(getattr(env, "unwrapped", env), "episode_stats", ()))
+    return (RETURN, LENGTH) + tuple(s for s in declared if s.name not in ("return", "length"))
+
+
+def signals_of(stats) -> Tuple[str, ...]:
+    """The per-decision signals a set of stats sums, in a fixed order."""
+    out = []
+    for s in stats:
+        for name in (s.total, s.per):
+            if name is not None and name not in out:
+                out.append(name)
+    return tuple(out)
+
+
+def loop_inputs_of(env) -> Dict[str, jax.Array]:
+    """The env's declared loop inputs with their defaults ({} for a plain brax env)."""
+    fn = getattr(getattr(env, "unwrapped", env), "loop_inputs", None)
+    return dict(fn()) if fn is not None else {}
+
+
+class MjxTask(Env):
+    """Base of sra's MJX tasks: model, decision length, `dt`, non-finite check, episode clock, declarations."""
+
+    episode_stats: Tuple[EpisodeStat, ...] = ()
+    step_metrics: Tuple[str, ...] = ()
+    """Per-decision signals `step` puts in `State.metrics` (zeros at `reset`)."""
+    traced_params: Tuple[str, ...] = ()
+    goal_conditioned = False
+    carry_over = None
+    """Optional hook `carry_over(prev, fresh) -> State` (see the module docstring); None: nothing carries over."""
+
+    def __init__(self, config, mj_model: mujoco.MjModel):
+        self.config = config
+        self.mj_model = mj_model
+        self.mjx_model = mjx.put_model(mj_model)
+
+    # ------------------------------------------------------------------ brax Env interface
+    @property
+    @abc.abstractmethod
+    def observation_size(self) -> int: ...
+
+    @property
+    @abc.abstractmethod
+    def action_size(self) -> int: ...
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def decision_substeps(self) -> int:
+        """Physics steps per decision."""
+        return int(self.config.substeps)
+
+    @property
+    def dt(self) -> float:
+        """Seconds per decision."""
+        return float(self.config.dt) * self.decision_substeps
+
+    @property
+    def fixed_episode_length(self) -> Optional[int]:
+        """Decisions every episode lasts, if all do (else None)."""
+        return None
+
+    # ------------------------------------------------------------------ declarations
+    def loop_inputs(self) -> Dict[str, jax.Array]:
+        """What the training loop may write into `info['loop']`, with the defaults `reset` puts there."""
+        return {}
+
+    def default_params(self) -> Dict[str, jax.Array]:
+        """{field: float32} of `traced_params` from the static config ({} without traced fields)."""
+        return {}
+
+    def with_params(self, state: State, params: Dict[str, jax.Array]) -> State:
+        """`state` with the traced fields in `params` installed (merged into info['loop']['params'])."""
+        unknown = sorted(set(params) - set(self.traced_params))
+        if unknown:
+            raise ValueError(f"unknown traced env field(s) {unknown}; valid: {', '.join(self.traced_params) or 'none'}")
+        loop = dict(state.info[LOOP])
+        loop["params"] = dict(loop["params"], **{k: jnp.asarray(v, jnp.float32) for k, v in params.items()})
+        info = dict(state.info, **{LOOP: loop})
+        return state.replace(info=info, obs=self._obs(state.pipeline_state, info))
+
+    def zero_metrics(self) -> Dict[str, jax.Array]:
+        return {k: jnp.float32(0.0) for k in self.step_metrics}
+
+    # ------------------------------------------------------------------ shared pieces
+    @staticmethod
+    def nonfinite(data: mjx.Data) -> jax.Array:
+        """NaN/inf anywhere in the physics state's positions or velocities."""
+        return ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
+
+    def clock(self, info: dict, nonfinite: jax.Array, ended: jax.Array = False):
+        """(t, truncated) after a decision: the clock wraps at `episode_length` (so an outer auto-reset that restores
+        only physics and observation, as brax's and Playground's do, still ends every episode at the limit; sra's
+        `AutoReset` resets it to 0 anyway), and the episode is truncated at the limit unless the decision went
+        non-finite or `ended` it otherwise (a termination)."""
+        length = self.config.episode_length
+        t = info["t"] % length + 1
+        return t, (t >= length) & ~nonfinite & ~jnp.asarray(ended)
+
+    def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
+        raise NotImplementedError
+
+
+class GoalTask(MjxTask):
+    """An MJX task whose attempts aim at goals of a box Y (SAGG-RIAC's goal space)."""
+
+    goal_conditioned = True
+    action_joints: Tuple[int, ...] = ()
+    """The joint group each action dimension drives (0 proximal ... distal): the maturational clock's grouping."""
+
+    def __init__(self, config, mj_model: mujoco.MjModel):
+        super().__init__(config, mj_model)
+        self.goal_lower = np.asarray(config.goal_lower, np.float32)
+        self.goal_upper = np.asarray(config.goal_upper, np.float32)
+        self._glo, self._ghi = jnp.asarray(self.goal_lower), jnp.asarray(self.goal_upper)
+
+    @property
+    def goal_dim(self) -> int:
+        return int(self.goal_lower.shape[0])
+
+    @property
+    def competence_kind(self) -> str:
+        """How an attempt's competence is computed (`sra.goals.competence`)."""
+        return self.config.competence
+
+    @property
+    def goals_per_episode(self) -> int:
+        """At most this many attempts finish per episode (sizes the loop's attempt buffer)."""
+        return int(getattr(self.config, "goals_per_episode", 1))
+
+    def loop_inputs(self) -> Dict[str, jax.Array]:
+        return {"goal_pending": jnp.zeros((self.goal_dim,), jnp.float32)}
+
+    def uniform_goal(self, key: jax.Array) -> jax.Array:
+        """A uniform draw in Y."""
+        return self._glo + jax.random.uniform(key, (self.goal_dim,)) * (self._ghi - self._glo)
+
+    def clip_goal(self, goal: jax.Array) -> jax.Array:
+        return jnp.clip(jnp.asarray(goal, jnp.float32), self._glo, self._ghi)
+
+    def after_reset(self, state: State) -> State:
+        """Start the (freshly reset) episode at `info['loop']['goal_pending']` (kept over the reset by `AutoReset`)."""
+        return self.with_goal(state, state.info[LOOP]["goal_pending"])
+
+    @abc.abstractmethod
+    def fixed_targets(self) -> np.ndarray:
+        """[K, goal_dim] the fixed-targets baseline's goals."""
+
+    @abc.abstractmethod
+    def reachable(self, goal: jax.Array) -> jax.Array:
+        """[..., goal_dim] -> [...]: inside the (estimated) reachable set."""
+
+    @abc.abstractmethod
+    def achieved(self, state: State) -> jax.Array:
+        """[..., goal_dim]: where the attempt stands now in goal space (what evaluations compare to goals)."""
+
+    @abc.abstractmethod
+    def with_goal(self, state: State, goal: jax.Array) -> State:
+        """A new attempt at `goal` (clipped into Y) from the current state; a fresh uniform pending goal is drawn."""

@@ -1,0 +1,57 @@
+"""One interface over every goal sampler (`make_sampler`), as the goal curriculum (sra.curricula) uses them."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, Dict, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from sra.goals.baselines import targets_init, targets_sample, uniform_init, uniform_sample
+from sra.goals.tree import SaggConfig, init, sample, stats, update
+
+
+SAMPLERS = ("sagg", "riac", "uniform", "fixed")
+
+
+class Sampler(NamedTuple):
+    """One goal sampler behind the interface the training loop uses (all pure; `n` static)."""
+
+    kind: str
+    init: Callable[[], Any]
+    """() -> state"""
+    sample: Callable[..., jax.Array]
+    """(key, state, n, params: SaggParams) -> goals [n, D]"""
+    update: Callable[..., Any]
+    """(state, goals [n, D], competences [n], params, valid [n] | None) -> state"""
+    stats: Callable[[Any], Dict[str, jax.Array]]
+    """state -> {n_leaves, n_splits, capacity_hits, points_inserted}: scalars"""
+
+
+def _baseline_stats(state) -> Dict[str, jax.Array]:
+    zero = jnp.zeros((), jnp.int32)
+    return {"n_leaves": jnp.ones((), jnp.int32), "n_splits": zero, "capacity_hits": zero, "points_inserted": zero}
+
+
+def make_sampler(kind: str, lower, upper, targets=None, config: SaggConfig | None = None) -> Sampler:
+    """The sampler `kind` over the goal box lower, upper [D]: 'sagg' / 'riac' (a region tree with `config`, whose
+    mode is set to `kind`), 'uniform' (in the box) or 'fixed' (uniformly one of `targets` [K, D])."""
+    if kind in ("sagg", "riac"):
+        dim = int(np.asarray(lower).shape[0])
+        config = dataclasses.replace(config or SaggConfig(dim=dim), mode=kind)
+        if config.dim != dim:
+            raise ValueError(f"SaggConfig.dim={config.dim} but the goal box is {dim}-D")
+        tree_stats = lambda s: {k: v for k, v in stats(s).items()  # noqa: E731
+                                if k in ("n_leaves", "n_splits", "capacity_hits", "points_inserted")}
+        return Sampler(kind, lambda: init(config, lower, upper), sample, update, tree_stats)
+    if kind == "uniform":
+        return Sampler(kind, lambda: uniform_init(lower, upper), uniform_sample,
+                       lambda s, g, c, p=None, valid=None: s, _baseline_stats)
+    if kind == "fixed":
+        if targets is None:
+            raise ValueError("the 'fixed' goal sampler needs the task's targets [K, D]")
+        return Sampler(kind, lambda: targets_init(targets), targets_sample,
+                       lambda s, g, c, p=None, valid=None: s, _baseline_stats)
+    raise ValueError(f"unknown goal sampler {kind!r}; valid: {', '.join(SAMPLERS)}")
