@@ -21,7 +21,6 @@ from typing import Callable, Dict
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from mujoco import mjx
 
 from sra import envs

@@ -1,7 +1,7 @@
 """Orbax checkpoints of the whole training state of a run (all its learners) plus the run's JSON spec.
 
 Layout of a run directory:
-    run.json              what was run: Config, learner table (conditions, seeds, hypers), budget
+    config.json           what was run: Config, learner table (conditions, seeds, hypers), budget, env values
     checkpoints/<update>/  orbax StandardCheckpointer trees of the stacked TrainState (leading learner axis)
 
 Saving goes through an orbax CheckpointManager (atomic: a step appears only once fully written; the
@@ -55,7 +55,7 @@ class Checkpointer:
             raise CheckpointError(
                 f"checkpoint {update} in {self.run_dir} could not be restored ({type(e).__name__}: "
                 f"{str(e)[:300]}). It is corrupt or was written by a different configuration; the files "
-                "were left untouched. Valid: a checkpoint written by `train.py` with the run.json beside it."
+                "were left untouched. Valid: a checkpoint written by `train.py` with the config.json beside it."
             ) from e
 
     def close(self) -> None:

@@ -15,6 +15,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from sra.errors import check_known
+
 
 @dataclasses.dataclass(frozen=True)
 class Config:
@@ -132,8 +134,10 @@ class Config:
                 raise ValueError(f"unknown {name} {getattr(self, name)!r}; valid: {', '.join(valid)}")
         if not self.action_clip > 0:
             raise ValueError(f"action_clip must be > 0, got {self.action_clip!r}")
-        if self.goals not in GOAL_SAMPLERS:
-            raise ValueError(f"unknown goal sampler {self.goals!r}; valid: {', '.join(GOAL_SAMPLERS)}")
+        from sra.goals import sampler_names  # local import: goals import nothing from here
+        valid_goals = ("none",) + sampler_names() + ("switch",)
+        if self.goals not in valid_goals:
+            raise ValueError(f"unknown goal sampler {self.goals!r}; valid: {', '.join(valid_goals)}")
         for name in ("goal_max_leaves", "goal_g_max", "goal_zeta", "goal_candidates", "maturation_window"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
@@ -144,8 +148,8 @@ class Config:
         if self.maturation_window < 2 or self.maturation_window % 2:
             raise ValueError(f"maturation_window must be even and >= 2, got {self.maturation_window!r}")
         from sra import envs  # local import: envs import nothing from here
-        env_config = envs.make_config(self.env, self.env_preset, **self.env_kwargs())
-        if self.goals != "none" and not hasattr(env_config, "goal_lower"):
+        envs.make_config(self.env, self.env_preset, **self.env_kwargs())  # unknown env, preset or field: an error
+        if self.goals != "none" and not envs.is_goal_task(self.env):
             raise ValueError(f"goals={self.goals!r} needs a goal-conditioned env (goal_reacher); env {self.env!r} "
                              "has no goals. Use goals='none' for it.")
         return self
@@ -176,10 +180,7 @@ class Config:
                 data["env_preset"] = name
                 data["env_overrides"] = tuple((k, v) for k, v in extra if k not in given) + data["env_overrides"]
         data["hidden_sizes"] = tuple(data.get("hidden_sizes", (128, 128)))
-        fields = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - fields)
-        if unknown:
-            raise ValueError(f"unknown Config field(s) {unknown}; valid: {sorted(fields)}")
+        check_known(data, (f.name for f in dataclasses.fields(cls)), "Config field(s)")
         return cls(**data)
 
 
@@ -194,7 +195,6 @@ def _tuplify(v):
 ACTIVATIONS = ("swish", "relu", "tanh", "elu")
 CHOICES = {"action_transform": ("clip", "tanh"), "advantage_norm": ("buffer", "minibatch"),
            "entropy_reduce": ("mean", "sum"), "schedule": ("linear", "constant")}
-GOAL_SAMPLERS = ("none", "sagg", "riac", "uniform", "fixed", "switch")
 SWITCH_SAMPLERS = ("sagg", "uniform", "fixed")
 """With goals='switch', Hyper.goal_sampler indexes this tuple."""
 
@@ -260,10 +260,7 @@ class Hyper:
     @classmethod
     def create(cls, **kwargs) -> "Hyper":
         kwargs = {HYPER_ALIASES.get(k, k): v for k, v in kwargs.items()}
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(kwargs) - names)
-        if unknown:
-            raise ValueError(f"unknown Hyper field(s) {unknown}; valid: {sorted(names)}")
+        check_known(kwargs, (f.name for f in dataclasses.fields(cls)), "Hyper field(s)")
         env = {k: jnp.asarray(v, jnp.float32) for k, v in dict(kwargs.pop("env", None) or {}).items()}
         values = {f.name: f.default for f in dataclasses.fields(cls) if f.name != "env"}
         values.update(kwargs)
@@ -316,9 +313,6 @@ def preset(name: str, **config_overrides) -> Tuple[Config, Hyper]:
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; valid presets: {', '.join(PRESETS)}")
     c, h = PRESETS[name]
-    fields = {f.name for f in dataclasses.fields(Config)}
-    unknown = sorted(set(config_overrides) - fields)
-    if unknown:
-        raise ValueError(f"unknown Config field(s) {unknown}; valid: {sorted(fields)}")
+    check_known(config_overrides, (f.name for f in dataclasses.fields(Config)), "Config field(s)")
     cfg = Config(**{**c, **config_overrides}).validate()
     return cfg, Hyper.create(**h)

@@ -15,13 +15,16 @@ are not a product, e.g. samplers or hypotheses). `config` fixes the static `Conf
 writes its report.
 
 The package never imports the studies: `train.py` imports `sweeps` (which registers them), and an installed sra
-(`sra-train`) loads every entry point of the group `sra.studies` (pyproject.toml declares the ones in `sweeps/`).
+(`sra-train`) loads every entry point of the group `sra.studies` (pyproject.toml declares the package `sweeps`,
+whose import registers all of them; another package can add its own entry point).
 """
 
 from __future__ import annotations
 
 import dataclasses
 from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Tuple
+
+from sra.errors import check_known
 
 ENTRY_POINT_GROUP = "sra.studies"
 
@@ -60,10 +63,7 @@ class Study:
                  options: Optional[Mapping[str, str]] = None):
         """The learner table of a run: the grid (with `grid` replacing axes) x seeds, or `conditions(...)`."""
         from sra import sweep
-        unknown = sorted(set(options or {}) - set(self.options))
-        if unknown:
-            raise ValueError(f"unknown option(s) {unknown} for study {self.name!r}; valid: "
-                             f"{', '.join(self.options) or 'none'}")
+        check_known(options or {}, self.options, "option(s)", f" for study {self.name!r}")
         if self.conditions is not None:
             if grid:
                 raise ValueError(f"study {self.name!r} builds its own conditions; --grid does not apply (its "
@@ -95,10 +95,9 @@ def _load_entry_points() -> None:
     except TypeError:  # Python < 3.10's API
         points = metadata.entry_points().get(ENTRY_POINT_GROUP, [])
     for point in points:
-        if point.name not in _REGISTRY:
-            obj = point.load()
-            if isinstance(obj, Study):
-                register(obj)
+        obj = point.load()  # a module registers its studies on import; a Study object is registered here
+        if isinstance(obj, Study):
+            register(obj)
 
 
 def studies() -> Dict[str, Study]:

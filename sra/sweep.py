@@ -35,7 +35,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from sra import checkpoint as ckpt
 from sra.config import HYPER_ALIASES, Config, Hyper, scalar_fields
-from sra.logging import MetricsLog, Progress
+from sra.runlog import MetricsLog, Progress
 from sra.loop import cached_trainer, check_hyper
 
 

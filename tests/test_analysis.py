@@ -236,3 +236,16 @@ def test_cli(tmp_path, paper_run):
     assert bad_window.returncode == 2 and "START:END" in bad_window.stderr
     unknown = _cli(paper_run, "--out", out, "--metrics", "approx_kl,speed")
     assert unknown.returncode == 2 and "'speed'" in unknown.stderr and "Traceback" not in unknown.stderr
+
+
+def test_committed_results_reanalyse_identically(tmp_path):
+    """A committed results directory's REPORT.md is what the analysis makes of its metrics today (only the run
+    directory's path differs)."""
+    import shutil
+    src = Path(__file__).resolve().parents[1] / "results" / "critical_period_unity_cpu"
+    for name in ("config.json", "metrics.npz"):
+        shutil.copy(src / name, tmp_path / name)
+    report = analyze(tmp_path).read_text().splitlines()
+    committed = (src / "REPORT.md").read_text().splitlines()
+    strip = lambda lines: [ln for ln in lines if not ln.startswith("| run directory") and not ln.startswith("# ")]  # noqa: E731
+    assert strip(report) == strip(committed)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Callable, Dict, Optional, Tuple
 
-from sra.envs import goal_reacher, reacher, walker
+from sra.envs import goal_reacher, point_mass, reacher, walker
+from sra.errors import check_known
 
 # name -> (env class, config class, presets)
 _REGISTRY: Dict[str, Tuple[Callable, type, dict]] = {}
@@ -35,11 +36,18 @@ register("goal_reacher", goal_reacher.GoalReacher, goal_reacher.GoalReacherConfi
 register("walker", walker.Walker, walker.WalkerConfig, walker.PRESETS, {"preset": "brax", "rollout_length": 256})
 register("walker_primitives", walker.WalkerPrimitives, walker.WalkerPrimitivesConfig, walker.PRIMITIVE_PRESETS,
          {"preset": "brax"})
+register("point_mass", point_mass.PointMass, point_mass.PointMassConfig, point_mass.PRESETS, {"preset": "tiny"})
 
 
 def legacy_presets(name: str) -> dict:
     """{old preset name: (today's preset, overrides)} for configs written before the presets were renamed."""
     return dict(reacher.LEGACY_PRESETS) if name == "sequential_reacher" else {}
+
+
+def is_goal_task(name: str) -> bool:
+    """The env reaches goals (a `sra.envs.base.GoalTask`): goal samplers apply to it."""
+    from sra.envs.base import GoalTask
+    return name in _REGISTRY and isinstance(_REGISTRY[name][0], type) and issubclass(_REGISTRY[name][0], GoalTask)
 
 
 def names() -> Tuple[str, ...]:
@@ -53,11 +61,8 @@ def make_config(name: str, preset: str = "paper", **overrides):
     _, config_cls, presets = _REGISTRY[name]
     if preset not in presets:
         raise ValueError(f"unknown preset {preset!r} for env {name!r}; valid presets: {', '.join(presets)}")
-    fields = {f.name for f in dataclasses.fields(config_cls)}
-    unknown = sorted(set(overrides) - fields)
-    if unknown:
-        raise ValueError(
-            f"unknown field(s) {', '.join(unknown)} for env {name!r}; valid fields: {', '.join(sorted(fields))}")
+    check_known(overrides, (f.name for f in dataclasses.fields(config_cls)), "field(s)", f" for env {name!r}",
+                "valid fields")
     values = dict(presets[preset])
     values.update(overrides)
     return config_cls(**values).validate()

@@ -37,6 +37,8 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
+from sra.errors import check_known
+
 LOOP = "loop"
 """The info sub-dict the training loop writes and `AutoReset` keeps."""
 
@@ -140,9 +142,7 @@ class MjxTask(Env):
 
     def with_params(self, state: State, params: Dict[str, jax.Array]) -> State:
         """`state` with the traced fields in `params` installed (merged into info['loop']['params'])."""
-        unknown = sorted(set(params) - set(self.traced_params))
-        if unknown:
-            raise ValueError(f"unknown traced env field(s) {unknown}; valid: {', '.join(self.traced_params) or 'none'}")
+        check_known(params, self.traced_params, "traced env field(s)")
         loop = dict(state.info[LOOP])
         loop["params"] = dict(loop["params"], **{k: jnp.asarray(v, jnp.float32) for k, v in params.items()})
         info = dict(state.info, **{LOOP: loop})

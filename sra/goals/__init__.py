@@ -17,7 +17,7 @@ from sra.goals.baselines import (TargetsState, UniformState, targets_init, targe
 from sra.goals.competence import COMPETENCE_KINDS, competence
 from sra.goals.maturation import (MaturationParams, MaturationState, joint_ranges, maturation_init,
                                   maturation_update, sensor_noise)
-from sra.goals.samplers import SAMPLERS, Sampler, make_sampler
+from sra.goals.samplers import SAMPLERS, Sampler, make_sampler, register_sampler, sampler_names
 from sra.goals.tree import (MODES, Buffer, Choice, Draws, SaggConfig, SaggParams, SaggState, chronological, compact,
                             draw, init, interest, sample, sample_from, selection_probabilities, stats, update)
 
@@ -25,6 +25,6 @@ __all__ = [
     "COMPETENCE_KINDS", "MODES", "SAMPLERS", "Buffer", "Choice", "Draws", "MaturationParams", "MaturationState",
     "SaggConfig", "SaggParams", "SaggState", "Sampler", "TargetsState", "UniformState", "chronological", "compact",
     "competence", "draw", "init", "interest", "joint_ranges", "make_sampler", "maturation_init", "maturation_update",
-    "sample", "sample_from", "selection_probabilities", "sensor_noise", "stats", "targets_init", "targets_sample",
+    "register_sampler", "sample", "sample_from", "sampler_names", "selection_probabilities", "sensor_noise", "stats", "targets_init", "targets_sample",
     "targets_update", "uniform_init", "uniform_sample", "uniform_update", "update",
 ]

@@ -14,6 +14,7 @@ from sra.goals.tree import SaggConfig, init, sample, stats, update
 
 
 SAMPLERS = ("sagg", "riac", "uniform", "fixed")
+"""The samplers sra ships (`sampler_names()` includes any registered later)."""
 
 
 class Sampler(NamedTuple):
@@ -35,10 +36,8 @@ def _baseline_stats(state) -> Dict[str, jax.Array]:
     return {"n_leaves": jnp.ones((), jnp.int32), "n_splits": zero, "capacity_hits": zero, "points_inserted": zero}
 
 
-def make_sampler(kind: str, lower, upper, targets=None, config: SaggConfig | None = None) -> Sampler:
-    """The sampler `kind` over the goal box lower, upper [D]: 'sagg' / 'riac' (a region tree with `config`, whose
-    mode is set to `kind`), 'uniform' (in the box) or 'fixed' (uniformly one of `targets` [K, D])."""
-    if kind in ("sagg", "riac"):
+def _tree(kind: str):
+    def factory(lower, upper, targets=None, config: SaggConfig | None = None) -> Sampler:
         dim = int(np.asarray(lower).shape[0])
         config = dataclasses.replace(config or SaggConfig(dim=dim), mode=kind)
         if config.dim != dim:
@@ -46,12 +45,44 @@ def make_sampler(kind: str, lower, upper, targets=None, config: SaggConfig | Non
         tree_stats = lambda s: {k: v for k, v in stats(s).items()  # noqa: E731
                                 if k in ("n_leaves", "n_splits", "capacity_hits", "points_inserted")}
         return Sampler(kind, lambda: init(config, lower, upper), sample, update, tree_stats)
-    if kind == "uniform":
-        return Sampler(kind, lambda: uniform_init(lower, upper), uniform_sample,
-                       lambda s, g, c, p=None, valid=None: s, _baseline_stats)
-    if kind == "fixed":
-        if targets is None:
-            raise ValueError("the 'fixed' goal sampler needs the task's targets [K, D]")
-        return Sampler(kind, lambda: targets_init(targets), targets_sample,
-                       lambda s, g, c, p=None, valid=None: s, _baseline_stats)
-    raise ValueError(f"unknown goal sampler {kind!r}; valid: {', '.join(SAMPLERS)}")
+    return factory
+
+
+def _uniform(lower, upper, targets=None, config=None) -> Sampler:
+    return Sampler("uniform", lambda: uniform_init(lower, upper), uniform_sample,
+                   lambda s, g, c, p=None, valid=None: s, _baseline_stats)
+
+
+def _fixed(lower, upper, targets=None, config=None) -> Sampler:
+    if targets is None:
+        raise ValueError("the 'fixed' goal sampler needs the task's targets [K, D]")
+    return Sampler("fixed", lambda: targets_init(targets), targets_sample,
+                   lambda s, g, c, p=None, valid=None: s, _baseline_stats)
+
+
+_FACTORIES: Dict[str, Callable[..., Sampler]] = {}
+
+
+def register_sampler(kind: str, factory: Callable[..., Sampler]) -> None:
+    """Add a goal sampler: `factory(lower [D], upper [D], targets [K, D] | None, tree_config) -> Sampler`; then
+    `Config.goals=kind` (`--goals kind`) uses it."""
+    _FACTORIES[kind] = factory
+
+
+def sampler_names() -> tuple:
+    return tuple(_FACTORIES)
+
+
+def make_sampler(kind: str, lower, upper, targets=None, config: SaggConfig | None = None) -> Sampler:
+    """The sampler `kind` over the goal box lower, upper [D]: 'sagg' / 'riac' (a region tree with `config`, whose
+    mode is set to `kind`), 'uniform' (in the box), 'fixed' (uniformly one of `targets` [K, D]), or any registered
+    with `register_sampler`."""
+    if kind not in _FACTORIES:
+        raise ValueError(f"unknown goal sampler {kind!r}; valid: {', '.join(_FACTORIES)}")
+    return _FACTORIES[kind](lower, upper, targets, config)
+
+
+register_sampler("sagg", _tree("sagg"))
+register_sampler("riac", _tree("riac"))
+register_sampler("uniform", _uniform)
+register_sampler("fixed", _fixed)
