@@ -12,3 +12,17 @@ with _contextlib.redirect_stdout(_io.StringIO()):
         import mujoco.mjx  # noqa: F401
     except ImportError:  # surfaced with a real message where the envs import it
         pass
+
+_LAZY = {"load": "sra.agent", "rollout": "sra.agent", "Agent": "sra.agent", "from_result": "sra.agent"}
+
+
+def __getattr__(name):
+    """`sra.load`, `sra.rollout`, `sra.Agent` (sra.agent) and the submodules (`sra.render`, ...), imported on
+    first use so that `import sra` stays light."""
+    import importlib
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    try:
+        return importlib.import_module(f"sra.{name}")
+    except ModuleNotFoundError:
+        raise AttributeError(f"module 'sra' has no attribute {name!r}") from None

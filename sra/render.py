@@ -37,7 +37,7 @@ import copy
 import os
 import subprocess
 import sys
-from typing import Any, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, NamedTuple, Optional, Sequence, Union
 
 _HEADLESS_GL = ("egl", "osmesa")
 
@@ -54,16 +54,12 @@ if _AUTO_GL:
     os.environ["MUJOCO_GL"] = "egl"
 
 import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from sra import ppo  # noqa: E402
 
-ACTIVE_RGBA = (0.1, 0.85, 0.2, 1.0)
-"""Colour of the active target: opaque green."""
-INACTIVE_RGBA = (0.5, 0.5, 0.5, 0.25)
-"""Colour of the other targets (and of all of them during the ISI): translucent grey."""
+from sra.envs.base import ACTIVE_RGBA, GOAL_RGBA, INACTIVE_RGBA, add_sphere  # noqa: E402,F401  (re-exported)
 GL_HELP = (
     "Headless Linux: install EGL (apt-get install -y --no-install-recommends libegl1 libegl-mesa0 libgl1-mesa-dri "
     "libopengl0; MUJOCO_GL=egl) or OSMesa (apt-get install -y libosmesa6; MUJOCO_GL=osmesa); with MUJOCO_GL "
@@ -78,14 +74,23 @@ class RenderError(RuntimeError):
 
 
 class Trajectory(NamedTuple):
-    """What one env did over T decisions: the state *before* each decision (t = 0 is the reset state)."""
+    """What one env did over T decisions: the state *before* each decision (t = 0 is the reset state), what the env
+    draws of it (`scene`, the env's `render_scene`), and the decision's reward, done and per-decision metrics.
+    Scene and metric entries read as attributes too: the reacher's `traj.active`, `traj.isi`, `traj.touched`."""
 
-    qpos: Any      # [T, 4] joint angles
-    active: Any    # [T] int index of the active target
-    isi: Any       # [T] bool: the inter-stimulus interval runs (no target is active)
-    hand: Any      # [T, 3] hand position
-    reward: Any    # [T] reward of the decision taken in this state
-    touched: Any   # [T] bool: the decision touched the active target
+    qpos: Any                 # [T, nq] joint positions
+    reward: Any               # [T] reward of the decision taken in this state
+    done: Any                 # [T] the decision ended the episode
+    scene: Dict[str, Any]     # [T, ...] each: e.g. the reacher's active target and ISI flag, a goal task's goal
+    metrics: Dict[str, Any]   # [T, ...] the decision's per-decision metrics (the env's `step_metrics`)
+
+    def __getattr__(self, name):
+        for part in ("scene", "metrics"):
+            values = tuple.__getitem__(self, self._fields.index(part))
+            if name in values:
+                value = values[name]
+                return value > 0 if name == "touched" else value
+        raise AttributeError(f"Trajectory has no field, scene entry or metric {name!r}")
 
     @property
     def num_steps(self) -> int:
@@ -104,83 +109,25 @@ def policy_of(result, index: int = 0):
     return cached_trainer(result.config), learner
 
 
-def _env_and_nets(source) -> Tuple[Any, Optional[ppo.Networks]]:
-    if hasattr(source, "env") and hasattr(source, "nets"):  # a sra.loop.Trainer
-        return source.env, source.nets
-    return source, None
-
-
-_ROLLOUTS: dict = {}  # (id(env), id(nets), ...) -> (env, nets, jitted fn); keeps env and nets alive
-
-
-def _rollout_fn(env, nets, mode: str, num_steps: int):
-    cache_key = (id(env), id(nets), mode, num_steps)
-    if cache_key in _ROLLOUTS:
-        return _ROLLOUTS[cache_key][2]
-    hand_id = env.mj_model.site("hand").id
-    action_size = env.action_size
-
-    def act(learner, obs, key):
-        if mode == "zero":
-            return jnp.zeros(action_size, jnp.float32)
-        if mode == "random":
-            return jax.random.uniform(key, (action_size,), jnp.float32, -1.0, 1.0)
-        norm = ppo.normalize(nets, learner, obs)
-        if mode == "deterministic":
-            return ppo.deterministic_action(nets, learner.params, norm)
-        return ppo.sample_action(nets, learner.params, norm, key)[1]
-
-    def run(learner, key):
-        k_reset, k_run = jax.random.split(key)
-
-        def step(carry, k):
-            state = carry
-            k_act, k_reset = jax.random.split(k)
-            nxt = env.step(state, act(learner, state.obs, k_act))
-            out = Trajectory(
-                qpos=state.pipeline_state.qpos, active=state.info["active"], isi=state.info["isi_left"] > 0,
-                hand=state.pipeline_state.site_xpos[hand_id], reward=nxt.reward,
-                touched=nxt.metrics["touched"] > 0)
-            # A finished episode restarts (the env itself does not): long videos span several episodes.
-            fresh = env.reset(k_reset)
-            nxt = jax.tree.map(lambda a, b: jnp.where(nxt.done > 0, a, b), fresh, nxt)
-            return nxt, out
-
-        _, traj = jax.lax.scan(step, env.reset(k_reset), jax.random.split(k_run, num_steps))
-        return traj
-
-    fn = jax.jit(run)
-    _ROLLOUTS[cache_key] = (env, nets, fn)
-    return fn
-
-
 def rollout(source, learner: Optional[ppo.Learner] = None, *, key: Optional[jax.Array] = None,
             num_steps: int = 200, actions: Optional[str] = None) -> Trajectory:
-    """Roll one env out for `num_steps` decisions; returns a `Trajectory` of NumPy arrays.
+    """Roll one env out for `num_steps` decisions with the training stack's resets; returns a `Trajectory` of NumPy
+    arrays. (`sra.agent.rollout` does the same for a loaded agent, with its learner's env fields and curriculum
+    inputs, and adds the finished episodes' statistics.)
 
     source: a `sra.loop.Trainer` (its `env` and `nets`) or a bare env (then no learner can be used).
     learner: a `ppo.Learner` (e.g. from `policy_of(result)`); its policy acts on normalised observations.
     actions: 'deterministic' (the policy's mean; the default with a learner), 'sample' (the stochastic policy),
-      'random' (uniform in [-1, 1]; the default without a learner) or 'zero' (the arm just hangs).
+      'random' (uniform in [-1, 1]; the default without a learner) or 'zero' (no action).
     """
-    env, nets = _env_and_nets(source)
-    if actions is None:
-        actions = "deterministic" if learner is not None else "random"
-    valid = ("deterministic", "sample", "random", "zero")
-    if actions not in valid:
-        raise ValueError(f"actions must be one of {valid}, got {actions!r}")
-    if actions in ("deterministic", "sample"):
-        if learner is None:
-            raise ValueError(f"actions={actions!r} needs a learner (a ppo.Learner, e.g. from render.policy_of)")
-        if nets is None:
-            raise ValueError("a learner's policy needs its networks: pass the Trainer (sra.loop.make_train or "
-                             "render.policy_of), not the bare env")
-    num_steps = int(num_steps)
-    if num_steps < 1:
-        raise ValueError(f"num_steps must be >= 1, got {num_steps!r}")
-    key = jax.random.PRNGKey(0) if key is None else key
-    fn = _rollout_fn(env, nets if actions in ("deterministic", "sample") else None, actions, num_steps)
-    return Trajectory(*(np.asarray(x) for x in jax.device_get(fn(learner, key))))
+    from sra import agent
+    trainer = source if hasattr(source, "env") and hasattr(source, "nets") else None
+    env = source.env if trainer is not None else source
+    if learner is not None and trainer is None:
+        raise ValueError("a learner's policy needs its networks: pass the Trainer (sra.loop.make_train or "
+                         "render.policy_of), not the bare env")
+    return agent.play(env, trainer.nets if trainer is not None else None, learner, key=key, num_steps=num_steps,
+                      actions=actions).trajectory
 
 
 # ------------------------------------------------------------------------------------------------ rendering
@@ -256,34 +203,20 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
             f"{type(e).__name__}: {str(e).rstrip('.')}.{tried} {GL_HELP}") from e
 
 
-def _scene_model(env, width: int, height: int) -> Tuple[mujoco.MjModel, np.ndarray]:
-    """A copy of the env's model whose target geoms sit where the env's config puts them."""
+def _scene_model(env, width: int, height: int) -> mujoco.MjModel:
+    """A copy of the env's CPU model, big enough offscreen, prepared by the env (`render_model`: e.g. the reacher
+    puts its target geoms where its config has them)."""
     model = copy.copy(env.mj_model)
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
-    positions = np.asarray(env.target_positions(), np.float64) if hasattr(env, "target_positions") else None
-    n = len(positions) if positions is not None else 4
-    ids = []
-    for i in range(n):
-        gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"target{i}")
-        if gid < 0:
-            raise ValueError(f"the env has {n} targets but its model has no geom 'target{i}' to draw target {i}")
-        ids.append(gid)
-    ids = np.asarray(ids)
-    if positions is not None:
-        model.geom_pos[ids] = positions
-    config = getattr(env, "config", None)
-    optimal = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "optimal")
-    if optimal >= 0 and hasattr(config, "optimal_position"):
-        model.geom_pos[optimal] = np.asarray(config.optimal_position, np.float64)
-    return model, ids
+    prepare = getattr(env, "render_model", None)
+    return prepare(model) if prepare is not None else model
 
 
 def free_camera(azimuth: float = 135.0, elevation: float = -20.0, distance: float = 40.0,
                 lookat: Sequence[float] = (0.0, 0.0, -3.0)) -> mujoco.MjvCamera:
-    """A free camera aimed at `lookat` (angles in degrees, lengths in model units). The defaults (`camera="close"`
-    in `frames`) centre the targets and keep the arm's whole reach in frame, a little closer than the model's
-    'oblique' camera."""
+    """A free camera aimed at `lookat` (angles in degrees, lengths in model units). The defaults (the reacher's
+    `camera="close"` in `frames`) centre the targets and keep the arm's whole reach in frame."""
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     cam.lookat[:] = np.asarray(lookat, np.float64)
@@ -291,45 +224,64 @@ def free_camera(azimuth: float = 135.0, elevation: float = -20.0, distance: floa
     return cam
 
 
-def frames(env, trajectory: Trajectory, width: int = 480, height: int = 360,
-           camera: Union[str, int, mujoco.MjvCamera] = "oblique", steps: Optional[Sequence[int]] = None
-           ) -> np.ndarray:
-    """uint8 [T, height, width, 3]: one picture per step of `trajectory` (or per index in `steps`).
+def _camera(env, model: mujoco.MjModel, camera):
+    """The camera to render with: `camera` if given, else the env's `render_camera` (a model camera's name, a
+    dict of `free_camera` arguments, or a named preset of the env's `render_cameras`), else a free camera."""
+    if camera is None:
+        camera = getattr(env, "render_camera", None)
+    presets = dict(getattr(env, "render_cameras", {}) or {})
+    if isinstance(camera, str) and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+        if camera in presets:
+            return free_camera(**presets[camera])
+        names = [model.camera(i).name for i in range(model.ncam)]
+        raise ValueError(f"unknown camera {camera!r}; the model's cameras: {names}" +
+                         (f", the env's views: {sorted(presets)}" if presets else "") +
+                         ", a camera id (-1 = free) or a mujoco.MjvCamera")
+    if isinstance(camera, dict):
+        return free_camera(**camera)
+    if camera is None:
+        return free_camera()
+    return camera
 
-    env: the env the trajectory came from (its CPU `mj_model` and target layout are used).
-    camera: a camera name of the model ('oblique', 'front'), 'close' (`free_camera()`: a closer view), a camera
-      id (-1: MuJoCo's default free camera) or a `mujoco.MjvCamera`.
+
+def frames(env, trajectory: Trajectory, width: int = 480, height: int = 360,
+           camera: Union[str, int, dict, mujoco.MjvCamera, None] = None, steps: Optional[Sequence[int]] = None
+           ) -> np.ndarray:
+    """uint8 [T, height, width, 3]: one picture per step of `trajectory` (or per index in `steps`), for any env.
+
+    env: the env the trajectory came from: its CPU `mj_model`, and how it draws a step (`render_frame(model, scene,
+      mjv_scene)`: the reacher colours its active target, a goal task draws its goal).
+    camera: None (the env's own view, `render_camera`), a camera name of the model (the reacher's 'oblique',
+      'front'; the walker's 'track'), one of the env's named views (the reacher's 'close'), a dict of `free_camera`
+      arguments, a camera id (-1: MuJoCo's default free camera) or a `mujoco.MjvCamera`.
     """
     width, height = int(width), int(height)
     if width < 1 or height < 1:
         raise ValueError(f"width and height must be positive, got {width}x{height}")
     qpos = np.asarray(trajectory.qpos, np.float64)
-    active = np.asarray(trajectory.active).astype(int)
-    isi = np.asarray(trajectory.isi).astype(bool)
-    if qpos.ndim != 2 or active.shape != qpos.shape[:1] or isi.shape != qpos.shape[:1]:
-        raise ValueError(f"trajectory needs qpos [T, nq], active [T], isi [T]; got {qpos.shape}, "
-                         f"{active.shape}, {isi.shape}")
+    scene = {k: np.asarray(v) for k, v in trajectory.scene.items()}
+    if qpos.ndim != 2 or any(v.shape[:1] != qpos.shape[:1] for v in scene.values()):
+        raise ValueError(f"trajectory needs qpos [T, nq] and scene entries [T, ...]; got {qpos.shape}, "
+                         f"{ {k: v.shape for k, v in scene.items()} }")
     index = range(qpos.shape[0]) if steps is None else [int(s) for s in steps]
-    model, target_ids = _scene_model(env, width, height)
+    model = _scene_model(env, width, height)
     if qpos.shape[1] != model.nq:
         raise ValueError(f"qpos has {qpos.shape[1]} entries per step, the model {model.nq}")
-    if isinstance(camera, str) and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
-        if camera != "close":
-            names = [model.camera(i).name for i in range(model.ncam)]
-            raise ValueError(f"unknown camera {camera!r}; the model's cameras: {names}, or 'close', a camera id "
-                             "(-1 = free) or a mujoco.MjvCamera")
-        camera = free_camera()
+    cam = _camera(env, model, camera)
+    draw = getattr(env, "render_frame", None)
     data = mujoco.MjData(model)
     out = np.empty((len(index), height, width, 3), np.uint8)
     renderer = make_renderer(model, width, height)
     try:
         for j, t in enumerate(index):
-            model.geom_rgba[target_ids] = INACTIVE_RGBA
-            if not isi[t]:
-                model.geom_rgba[target_ids[active[t]]] = ACTIVE_RGBA
+            step_scene = {k: v[t] for k, v in scene.items()}
+            if draw is not None:
+                draw(model, step_scene, None)
             data.qpos[:] = qpos[t]
             mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera=camera)
+            renderer.update_scene(data, camera=cam)
+            if draw is not None:
+                draw(model, step_scene, renderer.scene)
             out[j] = renderer.render()
     finally:
         renderer.close()

@@ -28,7 +28,8 @@ STEPS = 16
 def touchy():
     """An env where every decision outside the ISI touches (touch radius 100), so the ISI comes and goes: the
     pattern of a rollout with the arm at rest is touch, ISI, ISI, touch, ... and restarts at each episode."""
-    env = envs.make("sequential_reacher", touch_radius=100.0, isi=4 * ISI_DECISIONS, episode_length=EPISODE)
+    env = envs.make("sequential_reacher", "realtime", touch_radius=100.0, isi=4 * ISI_DECISIONS,
+                    episode_length=EPISODE)  # realtime: no ISI carry-over, so each episode starts with a target
     return env, render.rollout(env, key=jax.random.PRNGKey(0), num_steps=STEPS, actions="zero")
 
 
@@ -80,7 +81,7 @@ def test_rollout_with_policy_is_deterministic_per_key():
     learner = ppo.init_learner(trainer.nets, jax.random.PRNGKey(1), trainer.env.observation_size)
     a = render.rollout(trainer, learner, key=jax.random.PRNGKey(2), num_steps=12)
     b = render.rollout(trainer, learner, key=jax.random.PRNGKey(2), num_steps=12)
-    for x, y in zip(a, b):
+    for x, y in zip(jax.tree.leaves(tuple(a)), jax.tree.leaves(tuple(b))):
         np.testing.assert_array_equal(x, y)
     assert a.qpos.shape == (12, 4) and np.isfinite(a.qpos).all()
     assert np.abs(a.qpos[1:]).max() > 0  # the policy's (small) initial actions move the arm
@@ -90,6 +91,9 @@ def test_rollout_argument_errors():
     env = envs.make("sequential_reacher")
     with pytest.raises(ValueError, match="needs a learner"):
         render.rollout(env, actions="deterministic")
+    with pytest.raises(ValueError, match="needs an Agent"):
+        import sra
+        sra.rollout(env, steps=3, actions="sample")
     with pytest.raises(ValueError, match="Trainer"):
         render.rollout(env, learner=object())
     with pytest.raises(ValueError, match="actions must be one of"):
@@ -113,8 +117,8 @@ def test_frames_show_the_active_target_and_hide_it_in_the_isi(gl, touchy):
 
 def test_frames_colour_the_right_target(gl, touchy):
     env, traj = touchy
-    crafted = render.Trajectory(qpos=np.zeros((4, 4)), active=np.arange(4), isi=np.zeros(4, bool),
-                                hand=np.zeros((4, 3)), reward=np.zeros(4), touched=np.zeros(4, bool))
+    crafted = render.Trajectory(qpos=np.zeros((4, 4)), reward=np.zeros(4), done=np.zeros(4, bool),
+                                scene={"active": np.arange(4), "isi": np.zeros(4, bool)}, metrics={})
     video = render.frames(env, crafted, width=W, height=H, camera="oblique")
     centres = []
     for f in video:
@@ -149,8 +153,8 @@ def test_default_backend_falls_back_to_osmesa_when_egl_cannot_start():
         import numpy as np
         from sra import envs, render
         env = envs.make("sequential_reacher")
-        t = render.Trajectory(np.zeros((1, 4)), np.zeros(1, int), np.zeros(1, bool), np.zeros((1, 3)),
-                              np.zeros(1), np.zeros(1, bool))
+        t = render.Trajectory(np.zeros((1, 4)), np.zeros(1), np.zeros(1, bool),
+                              {"active": np.zeros(1, int), "isi": np.zeros(1, bool)}, {})
         frame = render.frames(env, t, 64, 48)[0]
         print(render.gl_backend(), float(frame.std()))
     """)
@@ -194,3 +198,18 @@ def test_save_video_formats(tmp_path):
     else:
         path = render.save_video(video, tmp_path / "x.mp4")
         assert os.path.getsize(path) > 0
+
+
+# ------------------------------------------------------------------------------------------------ every env
+@pytest.mark.parametrize("name", sorted(envs.names()))
+def test_every_env_renders_with_its_own_camera(gl, name):
+    import sra
+    if name.startswith("probe"):
+        pytest.skip("the PPO probes have no physics to draw")
+    env = envs.make(name)
+    out = sra.rollout(env, steps=3, actions="random", key=jax.random.PRNGKey(0))
+    assert out.trajectory.qpos.shape == (3, env.mj_model.nq)
+    video = render.frames(env, out.trajectory, 64, 48)
+    assert video.shape == (3, 48, 64, 3) and all(f.std() > 2 for f in video)  # a scene, not a blank frame
+    if env.goal_conditioned:  # the goal is drawn
+        assert green(render.frames(env, out.trajectory, 160, 120, steps=[0])[0]).sum() > 3, name

@@ -39,6 +39,12 @@ from mujoco import mjx
 
 from sra.errors import check_known
 
+ACTIVE_RGBA = (0.1, 0.85, 0.2, 1.0)
+"""Rendering: the active target's (and a goal's) colour, opaque green."""
+INACTIVE_RGBA = (0.5, 0.5, 0.5, 0.25)
+"""Rendering: the other targets' colour, translucent grey."""
+GOAL_RGBA = (0.1, 0.85, 0.2, 0.6)
+
 LOOP = "loop"
 """The info sub-dict the training loop writes and `AutoReset` keeps."""
 
@@ -148,6 +154,24 @@ class MjxTask(Env):
         info = dict(state.info, **{LOOP: loop})
         return state.replace(info=info, obs=self._obs(state.pipeline_state, info))
 
+    # ------------------------------------------------------------------ rendering (sra.render)
+    render_camera = None
+    """The default view: a camera name of the model, a dict of `sra.render.free_camera` arguments, or None."""
+    render_cameras: Dict[str, dict] = {}
+    """Named free views (`sra.render.frames(camera=NAME)`)."""
+
+    def render_scene(self, state: State) -> Dict[str, jax.Array]:
+        """What a picture of `state` needs besides the joint positions (recorded by rollouts, jittable)."""
+        return {}
+
+    def render_model(self, model: mujoco.MjModel) -> mujoco.MjModel:
+        """Prepare a copy of the CPU model for rendering (e.g. place target geoms)."""
+        return model
+
+    def render_frame(self, model: mujoco.MjModel, scene: Dict[str, np.ndarray], mjv_scene) -> None:
+        """Per frame: called with mjv_scene None before the scene is built (change model colours) and again with
+        the built `mujoco.MjvScene` (add markers with `add_sphere`)."""
+
     def zero_metrics(self) -> Dict[str, jax.Array]:
         return {k: jnp.float32(0.0) for k in self.step_metrics}
 
@@ -168,6 +192,15 @@ class MjxTask(Env):
 
     def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
         raise NotImplementedError
+
+
+def add_sphere(scene, pos, radius: float, rgba) -> None:
+    """Draw a marker sphere into a built `mujoco.MjvScene` (a goal, say); nothing if the scene is full."""
+    if scene.ngeom >= scene.maxgeom:
+        return
+    mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE, np.asarray([radius, 0.0, 0.0]),
+                        np.asarray(pos, np.float64), np.eye(3).reshape(-1), np.asarray(rgba, np.float32))
+    scene.ngeom += 1
 
 
 class GoalTask(MjxTask):

@@ -40,7 +40,7 @@ import numpy as np
 from brax.envs.base import State
 
 from sra import goals as G
-from sra.envs.base import LOOP, EpisodeStat, GoalTask
+from sra.envs.base import GOAL_RGBA, LOOP, EpisodeStat, GoalTask, add_sphere
 from sra.envs.reacher import Arm, ReacherConfig, load_model
 
 STEP_METRICS = ("goal", "start", "outcome", "competence", "attempt_done", "reachable", "dist", "touched",
@@ -231,6 +231,22 @@ class GoalReacher(Arm, GoalTask):
         done = (truncated | nonfinite).astype(jnp.float32)
         return state.replace(pipeline_state=data, obs=obs, reward=f32(reward), done=done, metrics=metrics,
                              info=new_info)
+
+    # ------------------------------------------------------------------ rendering (sra.render)
+    render_camera = "oblique"
+    render_cameras = {"close": dict(azimuth=135.0, elevation=-20.0, distance=45.0, lookat=(0.0, 0.0, -6.0))}
+
+    def render_scene(self, state: State) -> dict:
+        return {"goal": state.info["goal"]}
+
+    def render_frame(self, model, scene: dict, mjv_scene) -> None:
+        """The sequential task's targets hidden; the goal a green sphere of the touch radius."""
+        if mjv_scene is None:
+            for i in range(model.ngeom):
+                if model.geom(i).name.startswith("target") or model.geom(i).name == "optimal":
+                    model.geom_rgba[i, 3] = 0.0
+        else:
+            add_sphere(mjv_scene, scene["goal"], self.config.touch_radius, GOAL_RGBA)
 
     def _obs(self, data, info: dict) -> jax.Array:
         hand = data.site_xpos[self._hand]

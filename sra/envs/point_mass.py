@@ -23,16 +23,18 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from sra import goals as G
-from sra.envs.base import LOOP, EpisodeStat, GoalTask
+from sra.envs.base import GOAL_RGBA, LOOP, EpisodeStat, GoalTask, add_sphere
 
 XML = """
 <mujoco model="point_mass">
   <option timestep="{dt}" gravity="0 0 0"/>
   <worldbody>
+    <light pos="0 0 3" dir="0 0 -1"/>
+    <geom name="floor" type="plane" pos="0 0 -0.1" size="1.6 1.6 0.05" rgba="0.35 0.35 0.4 1" contype="0" conaffinity="0"/>
     <body name="mass">
       <joint name="x" type="slide" axis="1 0 0" range="-{reach} {reach}" limited="true" damping="{damping}"/>
       <joint name="y" type="slide" axis="0 1 0" range="-{reach} {reach}" limited="true" damping="{damping}"/>
-      <geom type="sphere" size="0.05" mass="1" contype="0" conaffinity="0"/>
+      <geom type="sphere" size="0.08" mass="1" rgba="0.9 0.5 0.2 1" contype="0" conaffinity="0"/>
     </body>
   </worldbody>
   <actuator>
@@ -120,6 +122,16 @@ class PointMass(GoalTask):
 
     def achieved(self, state: State) -> jax.Array:
         return state.pipeline_state.qpos[..., :2]
+
+    render_camera = dict(azimuth=90.0, elevation=-89.9, distance=4.0, lookat=(0.0, 0.0, 0.0))
+    """Top-down."""
+
+    def render_scene(self, state: State) -> dict:
+        return {"goal": state.info["goal"]}
+
+    def render_frame(self, model, scene: dict, mjv_scene) -> None:
+        if mjv_scene is not None:
+            add_sphere(mjv_scene, (*np.asarray(scene["goal"], float), 0.0), self.config.touch_radius, GOAL_RGBA)
 
     def reset(self, rng: jax.Array) -> State:
         rng, k_goal, k_pending = jax.random.split(rng, 3)

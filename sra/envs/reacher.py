@@ -50,7 +50,7 @@ import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
 
-from sra.envs.base import LOOP, EpisodeStat, MjxTask
+from sra.envs.base import ACTIVE_RGBA, INACTIVE_RGBA, LOOP, EpisodeStat, MjxTask
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "xmls", "reacher.xml")
 
@@ -567,6 +567,39 @@ class SequentialReacher(Arm, MjxTask):
         ])
         return obs.astype(jnp.float32)
 
-    # ------------------------------------------------------------------ helpers for tests and rendering
+    # ------------------------------------------------------------------ rendering (sra.render)
+    render_camera = "oblique"
+    render_cameras = {"close": dict(azimuth=135.0, elevation=-20.0, distance=40.0, lookat=(0.0, 0.0, -3.0))}
+
+    def render_scene(self, state: State) -> dict:
+        return {"active": state.info["active"], "isi": state.info["isi_left"] > 0,
+                "hand": state.pipeline_state.site_xpos[..., self._hand, :]}
+
+    def render_model(self, model: mujoco.MjModel) -> mujoco.MjModel:
+        """Put the target geoms (and the optimal point) where the config has them."""
+        ids = self._target_geoms(model)
+        model.geom_pos[ids] = self.config.targets()
+        optimal = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "optimal")
+        if optimal >= 0:
+            model.geom_pos[optimal] = np.asarray(self.config.optimal_position, np.float64)
+        return model
+
+    def render_frame(self, model: mujoco.MjModel, scene: dict, mjv_scene) -> None:
+        """The active target opaque green, the others translucent grey; all grey during the ISI."""
+        if mjv_scene is None:
+            ids = self._target_geoms(model)
+            model.geom_rgba[ids] = INACTIVE_RGBA
+            if not bool(scene["isi"]):
+                model.geom_rgba[ids[int(scene["active"])]] = ACTIVE_RGBA
+
+    def _target_geoms(self, model: mujoco.MjModel) -> np.ndarray:
+        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"target{i}") for i in range(self.config.num_targets)]
+        missing = [i for i, g in enumerate(ids) if g < 0]
+        if missing:
+            raise ValueError(f"the env has {self.config.num_targets} targets but its model has no geom "
+                             f"'target{missing[0]}' to draw target {missing[0]}")
+        return np.asarray(ids)
+
+    # ------------------------------------------------------------------ helpers for tests
     def target_positions(self) -> np.ndarray:
         return np.asarray(self._targets)

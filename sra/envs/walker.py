@@ -74,7 +74,7 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from sra import goals as G
-from sra.envs.base import LOOP, EpisodeStat, GoalTask, MjxTask
+from sra.envs.base import GOAL_RGBA, LOOP, EpisodeStat, GoalTask, MjxTask, add_sphere
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "xmls", "walker.xml")
 JOINTS = ("hip_fl", "knee_fl", "hip_fr", "knee_fr", "hip_bl", "knee_bl", "hip_br", "knee_br")
@@ -271,6 +271,8 @@ class Walker(MjxTask):
 
     episode_stats = EPISODE_STATS
     step_metrics = STEP_METRICS
+    render_camera = "track"
+    """The model's camera that follows the torso."""
     action_joints = (0, 1) * 4
     """Joint group each action dimension drives (0 hips, proximal; 1 knees, distal): the maturation wrapper's
     grouping, whose two command ranges (proximal, distal) the maturational clock opens."""
@@ -503,3 +505,16 @@ class WalkerPrimitives(Walker, GoalTask):
 
     def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
         return jnp.concatenate([self._body_obs(data), info["goal"]]).astype(jnp.float32)
+
+    # ------------------------------------------------------------------ rendering (sra.render)
+    def render_scene(self, state: State) -> dict:
+        data = state.pipeline_state
+        return {"goal": state.info["goal"], "torso": data.xpos[..., self._torso, :],
+                "heading": heading(data.xmat[..., self._torso, :, :])}
+
+    def render_frame(self, model, scene: dict, mjv_scene) -> None:
+        """The goal's displacement d drawn on the floor, d metres along the heading from where the torso stands."""
+        if mjv_scene is not None:
+            d, psi = float(scene["goal"][0]), float(scene["heading"])
+            x, y = scene["torso"][:2] + d * np.asarray([np.cos(psi), np.sin(psi)])
+            add_sphere(mjv_scene, (x, y, 0.05), 0.08, GOAL_RGBA)

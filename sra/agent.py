@@ -1,0 +1,287 @@
+"""Use what you trained: load a learner from its run directory, act with its policy, roll it out, watch it.
+
+    agent = sra.load("runs/sequential_reacher-...", learner=0)   # the newest checkpoint of learner 0
+    action = agent.policy(obs)                                   # deterministic; policy(obs, key) samples
+    out = sra.rollout(agent, episodes=2)                         # trajectory + the finished episodes' statistics
+    video = sra.render.frames(agent.env, out.trajectory)         # any env, its own camera
+
+A rollout runs the env through the training stack (auto-reset with carry-over, the learner's traced env fields)
+with the curricula's inputs as they stood at the end of the learner's training (the movement penalty on if its
+onset was reached, McSAGG's joint ranges at its ψ), in one jitted `lax.scan`: no re-compilation per episode.
+`python -m sra.agent RUN_DIR` / `sra-play RUN_DIR` prints the episodes' statistics and writes a video.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+from typing import Any, Dict, NamedTuple, Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from sra import checkpoint as ckpt
+from sra import ppo
+from sra.envs.base import LOOP, episode_stats_of
+
+ACTIONS = ("deterministic", "sample", "random", "zero")
+
+
+@dataclasses.dataclass
+class Agent:
+    """One learner of a run: its config, env, networks and trained state (unbatched)."""
+
+    config: Any               # sra.config.Config
+    trainer: Any              # sra.loop.Trainer (env, nets, curricula)
+    learners: Any             # sra.sweep.Learners: the run's learner table
+    index: int                # this learner's row
+    state: Any                # its TrainState (learner params and normaliser, curricula states, counters)
+    run_dir: Optional[str] = None
+    updates_done: int = 0
+
+    @property
+    def env(self):
+        return self.trainer.env
+
+    @property
+    def nets(self):
+        return self.trainer.nets
+
+    @property
+    def learner(self) -> ppo.Learner:
+        return self.state.learner
+
+    @property
+    def hyper(self):
+        return jax.tree.map(lambda x: x[self.index], self.learners.hyper)
+
+    @property
+    def seed(self) -> int:
+        return int(self.learners.seed[self.index])
+
+    @property
+    def condition(self) -> str:
+        return str(self.learners.conditions[int(self.learners.condition[self.index])]["name"])
+
+    def policy(self, obs, key: Optional[jax.Array] = None, deterministic: Optional[bool] = None) -> jax.Array:
+        """The env action for `obs` [..., O]: the policy's mean, or a sample when `key` is given (or
+        deterministic=False, with key PRNGKey(0))."""
+        deterministic = key is None if deterministic is None else deterministic
+        return _act(self.nets, "deterministic" if deterministic else "sample")(
+            self.learner, jnp.asarray(obs, jnp.float32), jax.random.PRNGKey(0) if key is None else key)
+
+
+def _act(nets, mode: str, action_size: Optional[int] = None):
+    def act(learner, obs, key):
+        if mode == "zero":
+            return jnp.zeros(obs.shape[:-1] + (action_size,), jnp.float32)
+        if mode == "random":
+            return jax.random.uniform(key, obs.shape[:-1] + (action_size,), jnp.float32, -1.0, 1.0)
+        norm = ppo.normalize(nets, learner, obs)
+        if mode == "deterministic":
+            return ppo.deterministic_action(nets, learner.params, norm)
+        return ppo.sample_action(nets, learner.params, norm, key)[1]
+    return act
+
+
+def load(run_dir: str, learner: int = 0, checkpoint: Optional[int] = None) -> Agent:
+    """Learner `learner` (a row of the run's learner table; negative counts from the end) of the run in
+    `run_dir`, from its newest checkpoint (or `checkpoint`, an update number)."""
+    from sra import sweep
+    from sra.config import Config
+    from sra.loop import cached_trainer
+
+    if not os.path.isdir(run_dir):
+        raise FileNotFoundError(f"run directory {run_dir!r} does not exist")
+    spec = ckpt.read_json(os.path.join(run_dir, "config.json"))
+    config = Config.from_json(spec["config"])
+    learners = sweep.Learners.from_json(spec["learners"])
+    n = learners.size
+    if not -n <= int(learner) < n:
+        raise ValueError(f"learner {learner} is out of range: {run_dir} holds {n} learner(s) (0..{n - 1})")
+    index = int(learner) % n
+    saver = ckpt.Checkpointer(run_dir)
+    try:
+        step = saver.latest() if checkpoint is None else int(checkpoint)
+        if step is None:
+            raise ckpt.CheckpointError(f"{run_dir} has no checkpoint yet (checkpoints/ is empty): nothing to load; "
+                                       f"resume the run with --resume {run_dir}")
+        programs = sweep.compile_programs(config, n)
+        hyper = sweep._pad(learners.hyper, programs.padded)
+        keys = sweep._pad(learners.keys(), programs.padded)
+        abstract = jax.eval_shape(jax.vmap(cached_trainer(config).init), hyper, keys)
+        state = saver.restore(abstract, step)
+    finally:
+        saver.close()
+    one = jax.tree.map(lambda x: jnp.asarray(x[index]), state)
+    return Agent(config, cached_trainer(config), learners, index, one, run_dir, int(step))
+
+
+def from_result(result, learner: int = 0) -> Agent:
+    """An `Agent` of an in-memory `sra.sweep.Result` (no run directory needed)."""
+    from sra.loop import cached_trainer
+    n = result.learners.size
+    if not -n <= int(learner) < n:
+        raise ValueError(f"learner {learner} is out of range: the result has {n} learner(s)")
+    index = int(learner) % n
+    one = jax.tree.map(lambda x: jnp.asarray(x[index]), result.state)
+    return Agent(result.config, cached_trainer(result.config), result.learners, index, one, result.run_dir,
+                 int(np.asarray(one.update)))
+
+
+class Rollout(NamedTuple):
+    trajectory: Any                   # sra.render.Trajectory
+    episodes: Dict[str, np.ndarray]   # per finished episode: return, length and the env's declared statistics
+
+
+_PLAYS: dict = {}
+
+
+def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actions: Optional[str] = None,
+         hyper=None, state=None, maturation: bool = False) -> Rollout:
+    """Roll one env out for `num_steps` decisions through the training stack; see `rollout`."""
+    from sra.curricula import joint_range, penalty_coefficients
+    from sra.envs.wrappers import wrap_for_training
+    from sra.loop import write_loop_inputs
+    from sra.render import Trajectory
+
+    actions = ("deterministic" if learner is not None else "random") if actions is None else actions
+    if actions not in ACTIONS:
+        raise ValueError(f"actions must be one of {', '.join(ACTIONS)}, got {actions!r}")
+    if actions in ("deterministic", "sample") and (learner is None or nets is None):
+        raise ValueError(f"actions={actions!r} needs a learner and its networks (sra.load, or render.policy_of)")
+    num_steps = int(num_steps)
+    if num_steps < 1:
+        raise ValueError(f"num_steps must be >= 1, got {num_steps!r}")
+    key = jax.random.PRNGKey(0) if key is None else key
+    cache = (id(env), id(nets), actions, num_steps, maturation, hyper is not None, state is not None)
+    if cache not in _PLAYS:
+        stack = wrap_for_training(env, 1, action_ranges=maturation)
+        act = _act(nets, actions, env.action_size)
+        stats = [s for s in episode_stats_of(env)]
+        metric_names = tuple(getattr(env, "step_metrics", ()))
+        scene_of = getattr(env, "render_scene", lambda s: {})
+
+        def inputs(s, hyper, state):
+            """The curricula's inputs as they stood at the end of the learner's training."""
+            written = []
+            loop = s.info.get(LOOP, {})
+            if hyper is not None and state is not None and "penalty_coef" in loop:
+                written.append({"penalty_coef": penalty_coefficients(
+                    loop["penalty_coef"], jnp.ones((1,), bool), state.learner_steps, state.episodes, hyper)})
+            if maturation and state is not None:
+                written.append({"joint_range": joint_range(state.curricula["goals"].maturation, hyper)[None]})
+            return write_loop_inputs(s, written)
+
+        def run(learner, hyper, state, key):
+            k_reset, k_run = jax.random.split(key)
+            s = stack.reset(jax.random.split(k_reset, 1))
+            if hyper is not None and hyper.env:
+                s = jax.vmap(env.with_params, in_axes=(0, None))(s, hyper.env)
+            s = inputs(s, hyper, state)
+
+            def step(s, k):
+                nxt = stack.step(s, act(learner, s.obs, k))
+                squeeze = lambda tree: jax.tree.map(lambda x: x[0], tree)  # noqa: E731
+                out = {"qpos": s.pipeline_state.qpos[0], "reward": nxt.reward[0], "done": nxt.done[0],
+                       "scene": squeeze(jax.vmap(scene_of)(s)),
+                       "metrics": {k: nxt.metrics[k][0] for k in metric_names if k in nxt.metrics},
+                       "episode": {st.name: nxt.metrics[f"ep_{st.name}"][0] for st in stats}}
+                return inputs(nxt, hyper, state), out
+
+            _, out = jax.lax.scan(step, s, jax.random.split(k_run, num_steps))
+            return out
+
+        _PLAYS[cache] = (env, nets, jax.jit(run))
+    out = jax.device_get(_PLAYS[cache][2](learner, hyper, state, key))
+    done = np.asarray(out["done"]) > 0
+    traj = Trajectory(np.asarray(out["qpos"]), np.asarray(out["reward"]), done,
+                      {k: np.asarray(v) for k, v in out["scene"].items()},
+                      {k: np.asarray(v) for k, v in out["metrics"].items()})
+    names = [st.name for st in episode_stats_of(env)]  # the env's declared order (device_get sorts dict keys)
+    return Rollout(traj, {k: np.asarray(out["episode"][k])[done] for k in names})
+
+
+def rollout(agent, steps: Optional[int] = None, key: Optional[jax.Array] = None, *, episodes: Optional[int] = None,
+            actions: str = "deterministic") -> Rollout:
+    """Roll `agent` (an `Agent`, or a bare env for random or zero actions) out for `steps` decisions, or for
+    `episodes` whole episodes of a fixed-length env (default one episode, or 1000 decisions).
+
+    actions: 'deterministic' (the policy's mean), 'sample' (the stochastic policy), 'random' (uniform in [-1, 1]) or
+    'zero'. Returns the `Trajectory` (what `sra.render.frames` draws) and the statistics of every episode that
+    finished, per statistic the env declares (`return`, `length`, the reacher's `touches`, ...)."""
+    env = agent.env if isinstance(agent, Agent) else agent
+    if steps is None:
+        length = getattr(env, "fixed_episode_length", None) or getattr(getattr(env, "config", None),
+                                                                         "episode_length", 1000)
+        steps = length * (1 if episodes is None else int(episodes))
+    elif episodes is not None:
+        raise ValueError("give steps or episodes, not both")
+    if not isinstance(agent, Agent):
+        if actions in ("deterministic", "sample"):
+            raise ValueError(f"actions={actions!r} needs an Agent (sra.load); a bare env plays 'random' or 'zero'")
+        return play(env, key=key, num_steps=steps, actions=actions)
+    return play(env, agent.nets, agent.learner, key=key, num_steps=steps, actions=actions, hyper=agent.hyper,
+                state=agent.state, maturation=bool(agent.config.maturation))
+
+
+# ------------------------------------------------------------------------------------------------- sra-play
+def main(argv=None) -> int:
+    """`sra-play RUN_DIR [--learner N] [--episodes K] [--video out.mp4]`: a trained learner's episodes."""
+    p = argparse.ArgumentParser(prog="sra-play", description="Play a trained learner of a run directory: print "
+                                "each episode's statistics, optionally write a video.")
+    p.add_argument("run_dir")
+    p.add_argument("--learner", type=int, default=0, help="row of the run's learner table (default 0)")
+    p.add_argument("--episodes", type=int, default=1, help="whole episodes to play (default 1)")
+    p.add_argument("--stochastic", action="store_true", help="sample actions instead of the policy's mean")
+    p.add_argument("--seed", type=int, default=0, help="seed of the episodes' randomness")
+    p.add_argument("--video", default=None, help="write a video (.mp4 or .gif) of the episodes")
+    p.add_argument("--size", default="480x360", help="video frame size WxH (default 480x360)")
+    p.add_argument("--camera", default=None, help="the env's camera or view (default: the env's own)")
+    p.add_argument("--fps", type=float, default=None, help="video frames per second (default: real time)")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    args = p.parse_args(argv)
+    try:
+        return _play_main(args)
+    except Exception as e:  # noqa: BLE001  (every expected failure: one line, exit 2; --debug for the traceback)
+        if args.debug or not _expected(e):
+            raise
+        print(f"sra-play: error: {e}", file=sys.stderr)
+        return 2
+
+
+def _expected(e: Exception) -> bool:
+    from sra.render import RenderError
+    return isinstance(e, (ValueError, FileNotFoundError, ckpt.CheckpointError, RenderError, RuntimeError))
+
+
+def _play_main(args) -> int:
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    try:
+        width, height = (int(x) for x in args.size.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--size must be WxH, e.g. 480x360; got {args.size!r}") from None
+    agent = load(args.run_dir, args.learner)
+    out = rollout(agent, episodes=args.episodes, key=jax.random.PRNGKey(args.seed),
+                  actions="sample" if args.stochastic else "deterministic")
+    print(f"{args.run_dir}: learner {agent.index} (condition '{agent.condition}', seed {agent.seed}), "
+          f"update {agent.updates_done}, {'stochastic' if args.stochastic else 'deterministic'} policy")
+    names = list(out.episodes)
+    print("| episode | " + " | ".join(names) + " |")
+    print("|---|" + "---|" * len(names))
+    for i in range(len(next(iter(out.episodes.values()), []))):
+        print(f"| {i + 1} | " + " | ".join(f"{float(out.episodes[k][i]):.4g}" for k in names) + " |")
+    if args.video:
+        from sra import render
+        video = render.frames(agent.env, out.trajectory, width, height, camera=args.camera)
+        fps = args.fps or 1.0 / float(agent.env.dt)
+        print(f"video: {render.save_video(video, args.video, fps=fps)} ({len(video)} frames, {fps:g} fps)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""Use what you trained (sra.agent): load a learner from its run directory, act, roll out, play from the CLI."""
+
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import sra
+from sra import sweep
+from sra.analysis import goals as GA
+from sra.config import preset
+from sra.envs.goal_reacher import held_out_goals
+from sra.loop import cached_trainer
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope="module")
+def goal_run(tmp_path_factory):
+    """A tiny goal-reacher run of 2 learners with the SAGG studies' held-out evaluation after every chunk."""
+    d = str(tmp_path_factory.mktemp("goal_run"))
+    cfg, h = preset("tiny", env="goal_reacher", goals="sagg", total_steps=4 * 128,
+                    env_overrides=(("episode_length", 8),))
+    learners = sweep.grid(h, [3, 4])
+    goals = held_out_goals(cached_trainer(cfg).env, 6)
+    hook = GA.evaluation_hook(cfg, learners, d, goals)
+    res = sweep.run(cfg, learners, d, progress=False, on_chunk=hook)
+    return d, res, goals
+
+
+def test_load_restores_the_trained_learner_exactly(goal_run):
+    d, res, _ = goal_run
+    agent = sra.load(d, learner=1)
+    assert agent.seed == 4 and agent.index == 1 and agent.updates_done == res.config.num_updates
+    for a, b in zip(jax.tree.leaves(agent.learner), jax.tree.leaves(res.state.learner)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b)[1])
+    assert sra.load(d, learner=-1).seed == 4
+
+
+def test_loaded_agent_reproduces_the_training_runs_deterministic_evaluation(goal_run):
+    d, res, goals = goal_run
+    agent = sra.load(d, learner=0)
+    ev = agent.trainer.evaluate(agent.state, agent.hyper, jnp.asarray(goals))
+    np.testing.assert_allclose(float(np.mean(ev["eval_error"])), res.metrics["eval_error"][0, -1], rtol=1e-5)
+
+
+def test_rollout_episodes_and_policy(goal_run):
+    d, _, _ = goal_run
+    agent = sra.load(d)
+    a = sra.rollout(agent, episodes=3, key=jax.random.PRNGKey(7))
+    b = sra.rollout(agent, episodes=3, key=jax.random.PRNGKey(7))
+    np.testing.assert_array_equal(a.trajectory.qpos, b.trajectory.qpos)
+    assert a.trajectory.num_steps == 24 and a.episodes["length"].tolist() == [8.0, 8.0, 8.0]
+    # Each episode's return is the sum of its decisions' rewards.
+    np.testing.assert_allclose(a.episodes["return"], a.trajectory.reward.reshape(3, 8).sum(1), rtol=1e-5)
+    assert set(a.episodes) >= {"return", "length", "touches", "distance_to_goal"}
+    obs = agent.env.reset(jax.random.PRNGKey(0)).obs
+    mean = agent.policy(obs)
+    assert mean.shape == (4,) and np.all(np.abs(mean) <= 1.0)
+    np.testing.assert_array_equal(agent.policy(obs), mean)  # deterministic
+    assert not np.allclose(agent.policy(obs, jax.random.PRNGKey(1)), mean)  # sampled
+    with pytest.raises(ValueError, match="steps or episodes"):
+        sra.rollout(agent, steps=5, episodes=1)
+
+
+def test_load_errors(tmp_path, goal_run):
+    d, _, _ = goal_run
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        sra.load(str(tmp_path / "nope"))
+    with pytest.raises(ValueError, match="out of range.*2 learner"):
+        sra.load(d, learner=5)
+
+
+def test_sra_play_prints_episodes_and_errors_cleanly(goal_run, tmp_path):
+    d, _, _ = goal_run
+    play = [sys.executable, "-m", "sra.agent"]
+    out = subprocess.run(play + [d, "--episodes", "2"], capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "| episode | return | length |" in out.stdout and "| 2 |" in out.stdout
+    bad = subprocess.run(play + [str(tmp_path / "nope")], capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert bad.returncode == 2 and "does not exist" in bad.stderr and "Traceback" not in bad.stderr
