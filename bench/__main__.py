@@ -23,10 +23,10 @@ from typing import Dict, List
 
 import jax
 
-from bench import brax_baseline, common, env_throughput, goal_sampler, scaling, train_throughput
+from bench import brax_baseline, common, env_throughput, goal_sampler, play, scaling, train_throughput
 
 DEFAULT = ("train", "fixes", "scaling", "brax", "env", "walker")
-ALL = DEFAULT + ("goals", "parity")
+ALL = DEFAULT + ("goals", "parity", "play")
 DEVICE_KEYS = ("device", "platform", "num_devices", "jax")
 
 
@@ -40,6 +40,8 @@ def run_bench(name: str, quick: bool, out: str, names, args) -> List[Dict]:
         return train_throughput.run(quick, n)
     if name == "goals":
         return goal_sampler.run(quick, n)
+    if name == "play":
+        return play.run(quick)
     if name == "fixes":
         return train_throughput.run_fixes(quick, n)
     if name == "scaling":

@@ -8,6 +8,7 @@ the registry of `sra.study` (train.py imports `sweeps`, which registers them; an
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import os
 import sys
@@ -20,7 +21,7 @@ from sra import sweep
 from sra.config import Config, preset
 
 
-class UsageError(Exception):
+class UsageError(ValueError):
     pass
 
 
@@ -170,8 +171,14 @@ def parser(studies: Optional[Dict] = None) -> argparse.ArgumentParser:
     g.add_argument("--tensorboard", action="store_true", help="also write TensorBoard scalars")
     g.add_argument("--no-progress", action="store_true", help="plain lines instead of a progress bar")
     g.add_argument("--no-analysis", action="store_true", help="skip the REPORT.md/figures after a sweep")
+    g.add_argument("--debug", action="store_true", help="show the traceback of an error")
     g.add_argument("--stop-after", type=_positive_int, default=None, help=argparse.SUPPRESS)
     return p
+
+
+RESUME_FLAGS = ("resume", "steps", "checkpoint_every", "no_progress", "log_format", "tensorboard", "no_analysis",
+                "debug", "stop_after")
+"""What may be given with --resume: the budget (--steps extends a run) and how the run is watched."""
 
 
 def parse_value(text: str):
@@ -189,13 +196,47 @@ def parse_value(text: str):
 
 
 def main(argv=None) -> int:
-    """Parse `argv` (default sys.argv[1:]) and run; returns the exit status (2 for a usage error)."""
-    args = parser().parse_args(argv)
+    """Parse `argv` (default sys.argv[1:]) and run; returns the exit status: 2 for an expected error (one line
+    naming the value and what is valid; --debug shows the traceback), 130 when a signal stopped the run."""
+    p = parser()
+    args = p.parse_args(argv)
     try:
+        _check_numbers(args)
+        if args.resume:
+            _check_resume_flags(p, args)
         return run(args)
-    except (ValueError, UsageError) as e:
-        print(f"{parser().prog}: error: {e}", file=sys.stderr)
+    except EXPECTED as e:
+        if args.debug:
+            raise
+        print(f"{p.prog}: error: {e}", file=sys.stderr)
         return 2
+
+
+def _expected_errors():
+    from sra.analysis.io import AnalysisError
+    from sra.checkpoint import CheckpointError
+    return (ValueError, UsageError, sweep.TrainingError, CheckpointError, AnalysisError, FileNotFoundError,
+            NotADirectoryError, FileExistsError, PermissionError)
+
+
+def _check_numbers(args) -> None:
+    """Every numeric flag in range, named when it is not."""
+    checks = (("lr", lambda v: v > 0, "> 0"), ("penalty", lambda v: v >= 0, ">= 0"),
+              ("entropy_coef", lambda v: v >= 0, ">= 0"), ("seed", lambda v: v >= 0, ">= 0"))
+    for name, ok, rule in checks:
+        value = getattr(args, name, None)
+        if value is not None and not (np.isfinite(value) and ok(value)):
+            raise UsageError(f"--{name.replace('_', '-')} must be a finite number {rule}, got {value!r}")
+
+
+def _check_resume_flags(p: argparse.ArgumentParser, args) -> None:
+    defaults = vars(p.parse_args([]))
+    changed = sorted(k for k, v in vars(args).items() if k not in RESUME_FLAGS and v != defaults.get(k))
+    if changed:
+        flags = ", ".join("--" + k.replace("_", "-") for k in changed)
+        allowed = ", ".join("--" + k.replace("_", "-") for k in RESUME_FLAGS if k not in ("resume", "stop_after"))
+        raise UsageError(f"--resume continues the run as its config.json says; {flags} would change it (allowed "
+                         f"with --resume: {allowed}; --steps N extends a finished run to N steps)")
 
 
 def _config_from_args(args, default_preset: str, study_config=None) -> Config:
@@ -249,6 +290,7 @@ def run(args) -> int:
     if study is not None and args.steps is None and args.preset is None:
         args.steps = study.steps
     config, base = _config_from_args(args, study.preset if study else "cpu", study.config if study else None)
+    config, budget_note = _budget(config, args, study)
     penalty = args.penalty if args.penalty is not None else (study.penalty if study and study.penalty is not None
                                                              else 1e-3)
     base = base.replace(entropy_coef=np.float32(args.entropy_coef), penalty=np.float32(penalty),
@@ -274,20 +316,25 @@ def run(args) -> int:
         if options:
             raise UsageError(f"--option {sorted(options)} needs --sweep (a study's own options)")
         learners = sweep.grid(base, parse_seeds(args.seeds or "1"), **grid)
-        if not grid:
-            learners.conditions[0]["name"] = sweep.condition_name(
-                {"onset": args.onset, "entropy_coef": args.entropy_coef})
+        if not grid:  # name the one condition by what applies to this env
+            from sra.loop import cached_trainer
+            applies = {c.name for c in cached_trainer(config).curricula}
+            values = {"onset": args.onset} if "penalty" in applies else {}
+            learners.conditions[0]["name"] = sweep.condition_name({**values, "entropy_coef": args.entropy_coef})
         name = config.env
     run_dir = args.out or os.path.join(
         "runs", f"{name}-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}")
     every = args.checkpoint_every or max(config.buffer_size, config.total_steps // 10)
+    settings = describe_settings(config, learners, args.preset or _learner_preset(args, study), budget_note)
     _describe(config, learners, run_dir)
+    print(settings)
     if study is not None and study.on_chunk is not None:
         on_chunk = study.on_chunk(config, learners, run_dir)
     result = sweep.run(config, learners, run_dir, checkpoint_every=every, stop_after_updates=args.stop_after,
                        progress="lines" if args.no_progress else "bar", log_format=args.log_format,
-                       tensorboard=args.tensorboard, extra={"sweep": study.name if study else None},
-                       on_chunk=on_chunk)
+                       tensorboard=args.tensorboard, on_chunk=on_chunk,
+                       extra={"sweep": study.name if study else None, "settings": settings,
+                              "learner_preset": args.preset or _learner_preset(args, study)})
     return _finish(result, analyse=_analyser(study) if study is not None and not args.no_analysis else None)
 
 
@@ -305,11 +352,19 @@ def _resume(args) -> int:
     spec = ckpt.read_json(os.path.join(run_dir, "config.json"))
     config = Config.from_json(spec["config"])
     learners = sweep.Learners.from_json(spec["learners"])
+    extend = args.steps is not None and args.steps != config.total_steps
+    if extend:
+        done = int(spec.get("num_updates", config.num_updates))
+        if args.steps < config.total_steps:
+            raise UsageError(f"--steps {args.steps:,} with --resume is below the run's budget of "
+                             f"{config.total_steps:,}: a run can be extended, not shortened")
+        config = dataclasses.replace(config, total_steps=int(args.steps))
+        print(f"extending {run_dir} from {done} to {config.num_updates} updates ({config.total_steps:,} steps)")
     every = args.checkpoint_every or max(config.buffer_size, config.total_steps // 10)
     print(f"resuming {run_dir}: {learners.size} learner(s), {config.total_steps:,} steps each")
     study = study_registry.get(spec["sweep"]) if spec.get("sweep") else None
     on_chunk = study.on_chunk(config, learners, run_dir) if study is not None and study.on_chunk else None
-    result = sweep.run(config, learners, run_dir, resume=True, checkpoint_every=every,
+    result = sweep.run(config, learners, run_dir, resume=True, checkpoint_every=every, extend=extend,
                        stop_after_updates=args.stop_after, progress="lines" if args.no_progress else "bar",
                        log_format=args.log_format, tensorboard=args.tensorboard, on_chunk=on_chunk)
     return _finish(result, analyse=_analyser(study) if study is not None and not args.no_analysis else None)
@@ -337,22 +392,22 @@ def _finish(result: sweep.Result, analyse: Optional[Callable] = None) -> int:
           f"({decisions / max(result.wall_seconds, 1e-9):,.0f} decisions/s incl. compile "
           f"{result.compile_seconds:.0f} s)")
     if m:
-        touches = m["touches"]
-        tenth = max(1, touches.shape[1] // 10)
+        def first_last(x):
+            """Means over the first and the last tenth of the updates that finished episodes."""
+            cols = np.flatnonzero(np.isfinite(x).any(axis=0))
+            if not cols.size:
+                return float("nan"), float("nan")
+            tenth = max(1, cols.size // 10)
+            return float(np.nanmean(x[:, cols[:tenth]])), float(np.nanmean(x[:, cols[-tenth:]]))
 
-        def mean(x):
-            return float(np.nanmean(x)) if np.isfinite(x).any() else float("nan")
-
-        ret = m["return"]
-        print(f"return per episode: first tenth of training {mean(ret[:, :tenth]):.4g} -> "
-              f"last tenth {mean(ret[:, -tenth:]):.4g}")
-        if np.nansum(touches) > 0:  # envs with targets (the walker has none)
-            print(f"touches per episode: first tenth of training {mean(touches[:, :tenth]):.2f} -> "
-                  f"last tenth {mean(touches[:, -tenth:]):.2f}")
+        a, b = first_last(m["return"])
+        print(f"return per episode: first tenth of training {a:.4g} -> last tenth {b:.4g}")
+        if "touches" in m and np.nansum(m["touches"]) > 0:  # envs with targets
+            a, b = first_last(m["touches"])
+            print(f"touches per episode: first tenth of training {a:.2f} -> last tenth {b:.2f}")
         if "goal_reachable_frac" in m:
-            frac, comp = m["goal_reachable_frac"], m["competence"]
-            print(f"goals within reach: first tenth {mean(frac[:, :tenth]):.2f} -> last tenth "
-                  f"{mean(frac[:, -tenth:]):.2f}; competence {mean(comp[:, :tenth]):.2f} -> {mean(comp[:, -tenth:]):.2f}")
+            (fa, fb), (ca, cb) = first_last(m["goal_reachable_frac"]), first_last(m["competence"])
+            print(f"goals within reach: first tenth {fa:.2f} -> last tenth {fb:.2f}; competence {ca:.2f} -> {cb:.2f}")
     if result.run_dir:
         print(f"results in {result.run_dir}: config.json, metrics.npz (per learner), progress.csv, checkpoints/")
         if analyse is not None:
@@ -363,3 +418,70 @@ def _finish(result: sweep.Result, analyse: Optional[Callable] = None) -> int:
                 where = getattr(analyse, "__module__", "sra.analysis")
                 print(f"analysis failed ({type(e).__name__}: {e}); rerun: python -m {where} {result.run_dir}")
     return 0
+
+
+def _learner_preset(args, study) -> str:
+    from sra import envs
+    if study is not None:
+        return study.preset
+    return envs.learner_defaults(args.env).get("preset", "cpu")
+
+
+def _budget(config: Config, args, study):
+    """The budget and why: --steps, else a study's, else the learner preset's, raised (and said so) to finish two
+    episodes of every env when the preset's would finish none."""
+    from sra.loop import cached_trainer
+    if args.steps is not None:
+        return config, "--steps"
+    if study is not None and args.preset is None:
+        return config, f"study {study.name!r}"
+    length = getattr(cached_trainer(config).env, "fixed_episode_length", None)
+    need = 2 * length * config.num_envs if length else 0
+    if config.total_steps < need:
+        note = (f"raised from the preset's {config.total_steps:,} to finish 2 episodes of {length:,} decisions x "
+                f"{config.num_envs} envs (--steps sets it)")
+        return dataclasses.replace(config, total_steps=int(need)), note
+    return config, "learner preset"
+
+
+def describe_settings(config: Config, learners, learner_preset: str, budget_note: str = "") -> str:
+    """The run's resolved settings, printed at its start and saved in config.json: env preset and fields, learner
+    preset and every PPO value, budget, learners and what their conditions vary."""
+    from sra.loop import cached_trainer
+    h = jax_get(learners.hyper)
+    env_values = config.env_values()
+    env_fields = ", ".join(f"{k}={v}" for k, v in env_values.items())
+    ppo_fields = ", ".join(f"{k}={getattr(config, k)}" for k in (
+        "num_envs", "rollout_length", "minibatch_size", "num_epochs", "hidden_sizes", "activation",
+        "action_transform", "action_clip", "advantage_norm", "entropy_reduce", "schedule", "schedule_steps",
+        "normalize_observations", "obs_clip", "max_grad_norm"))
+    traced = {k: np.unique(np.asarray(getattr(h, k))) for k in ("learning_rate", "clip_eps", "clip_eps_end",
+                                                                 "entropy_coef", "entropy_coef_end", "gamma",
+                                                                 "gae_lambda", "value_coef")}
+    hyper_fields = ", ".join(f"{k}={_vals(v)}" for k, v in traced.items())
+    trainer = cached_trainer(config)
+    curricula = ", ".join(c.name for c in trainer.curricula) or "none"
+    varied = sorted({k for c in learners.conditions for k in c if k not in ("name", "seeds")})
+    lines = [f"env: {config.env}, preset {config.env_preset!r}" +
+             (f" + {dict(config.env_overrides)}" if config.env_overrides else "") + f": {env_fields}",
+             f"learner: preset {learner_preset!r}: {ppo_fields}; {hyper_fields}",
+             f"budget: {config.total_steps:,} learner steps per learner ({config.num_updates} updates of "
+             f"{config.buffer_size:,}) [{budget_note or 'learner preset'}]",
+             f"curricula: {curricula}" + (f"; penalty {_vals(np.unique(np.asarray(h.penalty)))} from onset "
+                                         f"{_vals(np.unique(np.asarray(h.onset)))}" if "penalty" in curricula else ""),
+             f"learners: {learners.size} = {len(learners.conditions)} condition(s)" +
+             (f" varying {', '.join(varied)}" if varied else "") + f" x seeds {sorted(set(learners.seed.tolist()))}"]
+    return "\n".join(lines)
+
+
+def jax_get(tree):
+    import jax
+    return jax.device_get(tree)
+
+
+def _vals(values) -> str:
+    values = [float(v) for v in np.atleast_1d(values)]
+    return f"{values[0]:g}" if len(values) == 1 else "{" + ", ".join(f"{v:g}" for v in values) + "}"
+
+
+EXPECTED = _expected_errors()

@@ -24,6 +24,10 @@ except ImportError:  # tqdm is a dependency; keep the loop usable without it
     tqdm = None
 
 
+TB_LEARNERS = 64
+"""TensorBoard gets per-learner series for at most this many learners (a sweep of 800 would drown it)."""
+
+
 class MetricsLog:
     """Accumulates [L, U] metric columns and writes them (atomically) after every chunk."""
 
@@ -35,6 +39,8 @@ class MetricsLog:
         self.fmt = fmt
         self.columns: Dict[str, List[np.ndarray]] = {}
         self._tb = None
+        if run_dir is not None:
+            self.clean()
         if tensorboard:
             try:
                 from tensorboardX import SummaryWriter
@@ -45,6 +51,12 @@ class MetricsLog:
     @property
     def num_updates(self) -> int:
         return sum(c.shape[1] for c in self.columns.get("learner_steps", []))
+
+    def clean(self) -> None:
+        """Remove a metrics file a killed process left half-written (metrics.npz is replaced atomically)."""
+        tmp = os.path.join(self.run_dir, "metrics.npz.tmp.npz")
+        if os.path.exists(tmp):
+            os.remove(tmp)
 
     def load(self, num_updates: int) -> None:
         """Resume: keep the first `num_updates` columns of an existing metrics.npz."""
@@ -116,11 +128,25 @@ class MetricsLog:
                 for row in rows:
                     f.write(json.dumps(row) + "\n")
         if self._tb is not None:
-            for row in rows:
-                step = int(row["learner_steps"])
-                for k in keys:
+            self._write_tensorboard(chunk, rows, keys)
+
+    def _write_tensorboard(self, chunk: Dict[str, np.ndarray], rows: List[dict], keys: List[str]) -> None:
+        """Condition means (`<condition>/<metric>`) and, for up to `TB_LEARNERS` learners, each learner's series
+        (`learners/<metric>/<i> seed <s>`); only finite values (an update with no finished episode has none)."""
+        for row in rows:
+            step = int(row["learner_steps"])
+            for k in keys:
+                if np.isfinite(row[k]):
                     self._tb.add_scalar(f"{row['condition']}/{k}", row[k], step)
-            self._tb.flush()
+        steps = chunk["learner_steps"]
+        seeds = self.table["seed"]
+        for i in range(min(len(seeds), TB_LEARNERS)):
+            for j in range(steps.shape[1]):
+                for k in keys:
+                    v = float(chunk[k][i, j])
+                    if k != "learner_steps" and np.isfinite(v):
+                        self._tb.add_scalar(f"learners/{k}/{i} seed {int(seeds[i])}", v, int(steps[i, j]))
+        self._tb.flush()
 
     @staticmethod
     def _truncate_rows(path: str, num_updates: int) -> None:
@@ -160,6 +186,13 @@ class Progress:
         elif self.mode == "lines":
             left = (self.total - done) * (elapsed / max(done - self.start, 1))
             print(f"update {done}/{self.total}: {rate:,.0f} decisions/s, ETA {left:,.0f} s {summary}", flush=True)
+
+    def note(self, text: str) -> None:
+        """A line that does not break the bar (e.g. 'compiling ...')."""
+        if self.bar is not None:
+            self.bar.write(text, file=sys.stderr)
+        elif self.mode == "lines":
+            print(text, flush=True)
 
     def close(self) -> None:
         if self.bar is not None:

@@ -289,12 +289,15 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
         checkpoint_every: Optional[int] = None, stop_after_updates: Optional[int] = None,
         progress="bar", log_format: str = "csv", tensorboard: bool = False,
         sharded: bool = True, summary_freq: Optional[int] = None, extra: Optional[Dict[str, Any]] = None,
+        extend: bool = False,
         on_chunk: Optional[Callable[[int, Any, Any], Optional[Dict[str, np.ndarray]]]] = None) -> Result:
     """Train every learner of `learners` for `config.total_steps`, as one sharded program.
 
     checkpoint_every: learner steps between checkpoints (rounded to whole chunks); None = end only.
     stop_after_updates: stop (with a checkpoint) once this many updates are done — for tests of resume.
     progress: 'bar', 'lines' or False.
+    extend: with resume, `config` has a larger budget than the run's config.json, which is updated (the run goes on
+    to the new total; lr, epsilon and beta follow their schedules over `schedule_steps` as before).
     on_chunk: called after every chunk as on_chunk(updates_done, state, hyper) (padded learner axis) before the
     state moves on; it may return {name: [L]} values (e.g. an evaluation), stored as that chunk's last update's
     metric (NaN at the chunk's other updates). It must return the same names every time.
@@ -302,30 +305,66 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
     config = config.validate()
     check_hyper(config, learners.hyper)
     if summary_freq is None:
-        # ML-Agents' 50K-step summaries give the paper's 20 per run in its 5M-6M window; shorter runs keep
-        # ~20 summaries in their last sixth.
-        summary_freq = int(min(50_000, max(config.buffer_size, config.total_steps // 120)))
+        summary_freq = default_summary_freq(config)
     programs = compile_programs(config, learners.size, sharded)
     hyper = jax.device_put(_pad(learners.hyper, programs.padded), programs.sharding)
     keys = jax.device_put(_pad(learners.keys(), programs.padded), programs.sharding)
 
     saver = None
     if run_dir is not None:
+        if os.path.exists(run_dir) and not os.path.isdir(run_dir):
+            raise TrainingError(f"--out {run_dir} is a file, not a directory: choose another run directory")
         os.makedirs(run_dir, exist_ok=True)
         spec = {"config": config.to_json(), "steps": config.total_steps, "summary_freq": summary_freq,
                 "num_updates": config.num_updates, "buffer_size": config.buffer_size,
                 "conditions": learners.conditions, "learners": learners.to_json(),
                 "env_values": config.env_values(), **(extra or {})}
         spec_path = os.path.join(run_dir, "config.json")
+        started = has_checkpoint(run_dir)
+        if resume and not started:  # stopped before its first checkpoint: nothing to continue, start it again
+            print(f"{run_dir} has no checkpoint yet: starting the run from the beginning")
+            resume = False
+        elif not resume and started:
+            raise TrainingError(f"{run_dir} already holds a run; pass --resume {run_dir} to continue it "
+                                "or choose another --out (nothing was overwritten)")
         if not resume:
-            if os.path.exists(spec_path) or os.path.exists(os.path.join(run_dir, "checkpoints")):
-                raise TrainingError(f"{run_dir} already holds a run; pass --resume {run_dir} to continue it "
-                                    "or choose another --out (nothing was overwritten)")
+            if os.path.exists(spec_path) and not _same_run(ckpt.read_json(spec_path), spec):
+                raise TrainingError(f"{run_dir} holds another run's config.json (no checkpoint yet); choose another "
+                                    f"--out or delete {spec_path} (nothing was overwritten)")
             ckpt.write_json(spec_path, spec)
+        elif extend:
+            ckpt.write_json(spec_path, dict(ckpt.read_json(spec_path), config=spec["config"], steps=spec["steps"],
+                                            num_updates=spec["num_updates"]))
         saver = ckpt.Checkpointer(run_dir)
     log = MetricsLog(run_dir, learners.table(), [c["name"] for c in learners.conditions], log_format,
                      tensorboard) if run_dir else None
 
+    # SIGINT / SIGTERM (Ctrl-C, `timeout`, a cluster's pre-emption) finish the chunk in flight (or the compile),
+    # checkpoint it and return: the run then continues with --resume exactly as if it had never stopped. A second
+    # signal stops at once.
+    received: List[int] = []
+    handlers = {}
+
+    def on_signal(signum, frame):
+        received.append(signum)
+        if len(received) > 1:
+            raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            handlers[sig] = signal.signal(sig, on_signal)
+    try:
+        return _run_loop(config, learners, run_dir, resume, checkpoint_every, stop_after_updates, progress, log,
+                         saver, programs, hyper, keys, on_chunk, received)
+    finally:
+        for sig, old in handlers.items():
+            signal.signal(sig, old)
+        if saver is not None:
+            saver.close()
+
+
+def _run_loop(config, learners, run_dir, resume, checkpoint_every, stop_after_updates, progress, log, saver,
+              programs, hyper, keys, on_chunk, received) -> "Result":
     t0 = time.time()
     state = programs.init(hyper, keys)
     jax.block_until_ready(state)
@@ -346,13 +385,10 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
     last_saved = done
     bar = Progress(total, done, config.buffer_size * learners.size, mode=progress)
     collected: List[Dict[str, np.ndarray]] = []
-    # SIGINT / SIGTERM (Ctrl-C, `timeout`, a cluster's pre-emption) finish the chunk in flight, checkpoint it
-    # and return: the run then continues with --resume exactly as if it had never stopped.
-    received: List[int] = []
-    handlers = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            handlers[sig] = signal.signal(sig, lambda signum, frame: received.append(signum))
+    last_return: Dict[str, float] = {}
+    if done < total:
+        bar.note(f"compiling the training program for {programs.padded} learner(s) (once per config; the first "
+                 "chunk includes it) ...")
     try:
         while done < total:
             # Chunks start at multiples of updates_per_chunk, so a resumed run replays the same schedule.
@@ -373,8 +409,9 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
             summary = ""
             if log is not None:
                 log.append(metrics)
-                means = log.condition_means(metrics, "return")
-                summary = _progress_summary(means)
+                # The latest return of each condition with finished episodes (a chunk may finish none).
+                last_return.update({k: v for k, v in log.condition_means(metrics, "return").items() if np.isfinite(v)})
+                summary = _progress_summary(last_return)
             bar.update(n, done, summary)
             stop = (stop_after_updates is not None and done >= stop_after_updates) or bool(received)
             if saver is not None and (done == total or stop or (every and done - last_saved >= every)):
@@ -383,11 +420,7 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
             if stop:
                 break
     finally:
-        for sig, old in handlers.items():
-            signal.signal(sig, old)
         bar.close()
-        if saver is not None:
-            saver.close()
     jax.block_until_ready(state)
     wall = time.time() - t0
     arrays = log.arrays() if log is not None else {
@@ -396,13 +429,38 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
     return Result(run_dir, arrays, state, learners, config, wall, compile_s, interrupted, done)
 
 
+def default_summary_freq(config: Config) -> int:
+    """Learner steps per summary bin: ML-Agents' 50K gives the paper's 20 summaries in its 5M-6M window; shorter
+    runs keep ~20 summaries in their last sixth, and a bin always spans a whole episode of every env (fixed-length
+    episodes), so no bin is empty and no figure blank."""
+    from sra.loop import cached_trainer
+    length = getattr(cached_trainer(config).env, "fixed_episode_length", None) or 1
+    episode = math.ceil(length * config.num_envs / config.buffer_size) * config.buffer_size  # whole updates
+    return int(min(50_000, max(config.buffer_size, config.total_steps // 120, episode)))
+
+
+def has_checkpoint(run_dir: str) -> bool:
+    path = os.path.join(run_dir, "checkpoints")
+    return os.path.isdir(path) and any(name.isdigit() for name in os.listdir(path))
+
+
+def _same_run(a: Dict[str, Any], b: Dict[str, Any]) -> bool:
+    return all(a.get(k) == json_round_trip(b.get(k)) for k in ("config", "learners", "conditions"))
+
+
+def json_round_trip(x):
+    import json
+    return json.loads(json.dumps(x, default=ckpt._json_default))
+
+
 def _progress_summary(means: Dict[str, float]) -> str:
-    if len(means) <= 4:
-        return " ".join(f"[{k}] R={v:.2f}" for k, v in means.items())
-    vals = np.asarray([v for v in means.values()])
-    if not np.isfinite(vals).any():
-        return "R=nan"
-    return f"R over {len(means)} conditions: min {np.nanmin(vals):.2f} mean {np.nanmean(vals):.2f} max {np.nanmax(vals):.2f}"
+    """'R=0.12' for one condition, 'R over N conditions: min, mean, max' for several; '' before any episode ended."""
+    vals = np.asarray([v for v in means.values() if np.isfinite(v)])
+    if not vals.size:
+        return ""
+    if len(means) == 1:
+        return f"R={vals[0]:.3g}"
+    return f"R over {len(means)} conditions: min {vals.min():.3g} mean {vals.mean():.3g} max {vals.max():.3g}"
 
 
 def _check_finite(metrics: Dict[str, np.ndarray], learners: Learners, done: int) -> None:

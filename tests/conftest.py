@@ -4,5 +4,7 @@
 import os
 import tempfile
 
-_CACHE = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettempdir(), "sra-test-jax-cache"))
+# A fresh cache per test session (shared by its subprocesses and notebook kernels): an entry a killed process left
+# half-written in a long-lived cache can abort XLA when it is read back.
+_CACHE = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="sra-test-jax-cache-"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")

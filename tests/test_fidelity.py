@@ -196,3 +196,27 @@ def test_an_old_results_directory_loads_with_its_old_values():
     from sra.analysis.report import _env_values
     run = load_run(os.path.join(ROOT, "results", "critical_period_cpu"))
     assert "isi 250" in _env_values(run.config) and "before the presets were renamed" in _env_values(run.config)
+
+
+def test_isi_distance_is_pooled_over_isi_decisions_so_episodes_without_an_isi_do_not_count_as_zero():
+    from sra.envs.base import episode_stats_of
+    from sra.loop import _summarize
+    env = envs.make("sequential_reacher")
+    stats = [s for s in episode_stats_of(env) if s.name != "length"]
+    done = jnp.asarray([[1.0, 1.0]])  # [T=1, B=2]: both envs finish an episode
+    metrics = {"nonfinite": jnp.zeros((1, 2))}
+    for s in stats:
+        if s.pooled:
+            metrics[f"ep_{s.name}_num"] = jnp.zeros((1, 2))
+            metrics[f"ep_{s.name}_den"] = jnp.zeros((1, 2))
+        else:
+            metrics[f"ep_{s.name}"] = jnp.zeros((1, 2))
+    # Env 0 spent 2 ISI decisions at distance 5 from the optimum; env 1 had no ISI at all (it never touched).
+    metrics["ep_isi_distance_to_optimal_num"] = jnp.asarray([[10.0, 0.0]])
+    metrics["ep_isi_distance_to_optimal_den"] = jnp.asarray([[2.0, 0.0]])
+    traj = {"done": done, "reward": jnp.zeros((1, 2)), "metrics": metrics}
+    learn = {k: jnp.float32(0.0) for k in ("policy_loss", "value_loss")}
+    out = _summarize(traj, learn, jnp.int32(2), stats)
+    assert float(out["isi_distance_to_optimal"]) == 5.0  # not 2.5
+    metrics["ep_isi_distance_to_optimal_den"] = jnp.zeros((1, 2))
+    assert np.isnan(float(_summarize(traj, learn, jnp.int32(2), stats)["isi_distance_to_optimal"]))

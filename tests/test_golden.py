@@ -14,6 +14,9 @@ from golden.make_golden import CASES, run_case  # tests/golden (pytest puts test
 
 GOLDEN = os.path.join(os.path.dirname(os.path.abspath(__file__)), "golden", "first_updates.npz")
 RENAMED = {"range_shoulder": "range_proximal", "range_elbow": "range_distal", "entropy_coef": "entropy_coef_now"}
+CHANGED = {"isi_distance_to_optimal"}
+"""Metrics whose definition changed on purpose after the recording: the ISI distance is pooled over an update's ISI
+decisions (an episode without ISI decisions counted as 0 in the per-episode mean before)."""
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +33,7 @@ def test_first_updates_match_the_recorded_run(golden, case):
     compared = 0
     for key, value in want.items():
         key = RENAMED.get(key, key)
-        if key not in got:
+        if key not in got or key in CHANGED:
             continue  # a metric the redesign dropped (e.g. the walker's always-zero reacher metrics)
         np.testing.assert_allclose(got[key], value, rtol=2e-4, atol=2e-6, equal_nan=True, err_msg=f"{case}/{key}")
         compared += 1

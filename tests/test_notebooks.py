@@ -89,3 +89,14 @@ def test_notebook_runs(name, kernel_dir, jax_cache, tmp_path, monkeypatch):
     errors = [o for c in book.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if o.get("output_type") == "error"]
     assert not errors, errors
+
+
+def test_colab_install_cells_read_one_repository_url():
+    """Every notebook's install cell defaults to the one URL of pyproject.toml ([project.urls] Repository)."""
+    import re
+    url = re.search(r'Repository = "([^"]+)"', (REPO / "pyproject.toml").read_text()).group(1)
+    for name in CASES:
+        first = nbformat.read(NOTEBOOKS / (name.values[0] if hasattr(name, "values") else name), as_version=4)
+        install = next(c.source for c in first.cells if c.cell_type == "code")
+        assert f'os.environ.get("SRA_REPO_URL", "{url}.git")' in install, name
+        assert "YOUR-ORG" not in install

@@ -63,9 +63,31 @@ def make_config(name: str, preset: str = "paper", **overrides):
         raise ValueError(f"unknown preset {preset!r} for env {name!r}; valid presets: {', '.join(presets)}")
     check_known(overrides, (f.name for f in dataclasses.fields(config_cls)), "field(s)", f" for env {name!r}",
                 "valid fields")
+    _check_types(config_cls, overrides, name)
     values = dict(presets[preset])
     values.update(overrides)
     return config_cls(**values).validate()
+
+
+def _check_types(config_cls: type, overrides: dict, name: str) -> None:
+    """An override of a numeric or boolean field must be a number or boolean (a typo such as episode_length=abc
+    names the field instead of failing somewhere in the physics)."""
+    defaults = {f.name: f.default for f in dataclasses.fields(config_cls)}
+    for key, value in overrides.items():
+        default = defaults.get(key)
+        if isinstance(default, bool):
+            ok = isinstance(value, bool)
+            kind = "true or false"
+        elif isinstance(default, int):
+            ok = isinstance(value, int) and not isinstance(value, bool)
+            kind = "an integer"
+        elif isinstance(default, float):
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            kind = "a number"
+        else:
+            continue
+        if not ok:
+            raise ValueError(f"env field {key} of {name!r} must be {kind}, got {value!r}")
 
 
 def make(name: str, preset: str = "paper", **overrides):

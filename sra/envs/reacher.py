@@ -71,10 +71,13 @@ EPISODE_STATS = (
                 label="response time (decisions)"),
     EpisodeStat("distance_moved", "displacement", per="length", label="distance moved per decision"),
     EpisodeStat("distance_to_optimal", "dist_optimal", per="length", label="distance to optimal position"),
-    EpisodeStat("isi_distance_to_optimal", "isi_dist_optimal", per="isi",
+    EpisodeStat("isi_distance_to_optimal", "isi_dist_optimal", per="isi", pooled=True,
                 label="distance to optimal position during the ISI"),
 )
-"""The paper's per-episode quantities (Figures 3-6); response time pooled over an update's touches."""
+"""The paper's per-episode quantities (Figures 3-6). Response time is pooled over an update's touches, and the ISI
+distance over its ISI decisions: under the frame-reading presets many episodes hold no ISI at all (no touch, or a
+carried-over ISI that ended before it), and averaging their per-episode value (0 for no ISI decision, before
+2026-12-15) would pull the centering measure towards 0."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,110 @@
+"""Using the command line as a new user would: interrupts, clean errors, extending a run, budgets, short runs."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from cli_helpers import train_main
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TINY = ("--preset", "tiny", "--env-set", "episode_length=16", "--no-progress")
+
+
+def _metrics(run_dir):
+    with np.load(os.path.join(run_dir, "metrics.npz")) as npz:
+        return {k: npz[k] for k in npz.files}
+
+
+def _same(a, b):
+    assert set(a) == set(b)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_sigint_mid_run_checkpoints_and_resume_equals_an_uninterrupted_run(tmp_path):
+    steps = str(40 * 128)  # 40 updates, chunks of 2
+    whole, cut = str(tmp_path / "whole"), str(tmp_path / "cut")
+    assert train_main(*TINY, "--steps", steps, "--out", whole) == 0
+    proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "train.py"), *TINY, "--steps", steps, "--out", cut],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    seen = []
+    for line in proc.stdout:  # wait until training runs, then Ctrl-C
+        seen.append(line)
+        if line.startswith("update 4/"):
+            proc.send_signal(signal.SIGINT)
+            break
+    out = "".join(seen) + proc.communicate(timeout=600)[0]
+    assert proc.returncode == 130, out[-3000:]
+    assert f"continue with: python train.py --resume {cut}" in out and "Traceback" not in out
+    assert not os.path.exists(os.path.join(cut, "metrics.npz.tmp.npz"))
+    assert train_main("--resume", cut, "--no-progress") == 0
+    _same(_metrics(whole), _metrics(cut))
+
+
+def test_resume_steps_extends_a_finished_run_as_if_it_had_that_budget(tmp_path):
+    short, long_ = str(tmp_path / "short"), str(tmp_path / "long")
+    assert train_main(*TINY, "--steps", str(4 * 128), "--out", short) == 0
+    assert train_main(*TINY, "--steps", str(8 * 128), "--out", long_) == 0
+    assert train_main("--resume", short, "--steps", str(8 * 128), "--no-progress") == 0
+    _same(_metrics(long_), _metrics(short))
+    assert json.load(open(os.path.join(short, "config.json")))["steps"] == 8 * 128
+    assert train_main("--resume", short, "--steps", "256", "--no-progress") == 2  # a run is not shortened
+
+
+@pytest.mark.parametrize("args,message", [
+    (("--lr", "-1"), "--lr must be a finite number > 0, got -1.0"),
+    (("--penalty", "-0.1"), "--penalty must be a finite number >= 0"),
+    (("--env-set", "episode_length=abc"), "env field episode_length of 'sequential_reacher' must be an integer, got 'abc'"),
+    (("--resume", "/nonexistent/run"), "/nonexistent/run/config.json does not exist"),
+    (("--grid", "onsett=0,1"), "unknown Hyper field(s) ['onsett']"),
+    (("--option", "groups=paper"), "--option ['groups'] needs --sweep"),
+    (("--sweep", "fidelity", "--option", "nope=1", "--preset", "tiny"), "unknown option(s) nope for study 'fidelity'"),
+])
+def test_user_errors_exit_2_with_one_line(args, message, capsys):
+    assert train_main(*args) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_out_is_a_file_and_resume_with_other_flags(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert train_main(*TINY, "--out", str(f)) == 2
+    assert "is a file, not a directory" in capsys.readouterr().err
+    run = str(tmp_path / "r")
+    assert train_main(*TINY, "--steps", "256", "--out", run) == 0
+    capsys.readouterr()
+    assert train_main("--resume", run, "--lr", "0.1") == 2
+    err = capsys.readouterr().err
+    assert "--lr would change it" in err and "--steps N extends" in err
+    # An expected error's traceback with --debug.
+    with pytest.raises(ValueError):
+        train_main("--lr", "-1", "--debug")
+
+
+def test_short_runs_give_summaries_with_data(tmp_path, capsys):
+    """A 100K-step run of the default learner finishes episodes in every summary bin (no blank figure, no NaN)."""
+    from sra.analysis import load_run, summarize
+    out = str(tmp_path / "short")
+    assert train_main("--steps", "100000", "--out", out, "--no-progress") == 0
+    text = capsys.readouterr().out
+    assert "nan" not in text.split("return per episode:")[1].splitlines()[0], text
+    run = load_run(out)
+    s = summarize(run)
+    assert np.isfinite(s["return"]).all() and s["return"].shape[1] >= 4, s["return"]
+
+
+def test_a_sweep_with_preset_tiny_uses_the_presets_budget(tmp_path, capsys):
+    out = str(tmp_path / "tiny")
+    assert train_main("--sweep", "critical_period", "--preset", "tiny", "--seeds", "1", "--out", out,
+                      "--no-progress", "--no-analysis", "--env-set", "episode_length=16") == 0
+    spec = json.load(open(os.path.join(out, "config.json")))
+    assert spec["steps"] == 512 and spec["learner_preset"] == "tiny"  # tiny's budget finishes 16-decision episodes
+    assert "budget: 512 learner steps per learner" in capsys.readouterr().out
+    assert "learner: preset 'tiny'" in spec["settings"] and "isi=4167" in spec["settings"]
