@@ -3,7 +3,8 @@ DIR/results.md (Markdown tables for BENCHMARKS.md; every row names its device).
 
 Benchmarks: env (env_throughput), walker (env_throughput.run_walker: the quadruped's env vs bare MJX), train (train_throughput), fixes (train_throughput.run_fixes: the
 profiled fixes' before/after), scaling (+ scaling.png), brax (brax_baseline),
-goals (goal_sampler: SAGG-RIAC's share of an iteration) and
+goals (goal_sampler: SAGG-RIAC's share of an iteration), play (sra-play's rollout vs the env), distributed
+(one sweep as 2 processes vs 1: sra.launch) and
 parity (brax_baseline.parity; long) only when named. On GPU set XLA_PYTHON_CLIENT_PREALLOCATE=false
 before python starts, or the peak-memory columns mean nothing.
 
@@ -23,10 +24,10 @@ from typing import Dict, List
 
 import jax
 
-from bench import brax_baseline, common, env_throughput, goal_sampler, play, scaling, train_throughput
+from bench import brax_baseline, common, distributed, env_throughput, goal_sampler, play, scaling, train_throughput
 
 DEFAULT = ("train", "fixes", "scaling", "brax", "env", "walker")
-ALL = DEFAULT + ("goals", "parity", "play")
+ALL = DEFAULT + ("goals", "parity", "play", "distributed")
 DEVICE_KEYS = ("device", "platform", "num_devices", "jax")
 
 
@@ -42,6 +43,8 @@ def run_bench(name: str, quick: bool, out: str, names, args) -> List[Dict]:
         return goal_sampler.run(quick, n)
     if name == "play":
         return play.run(quick)
+    if name == "distributed":
+        return distributed.run(quick)
     if name == "fixes":
         return train_throughput.run_fixes(quick, n)
     if name == "scaling":

@@ -17,7 +17,7 @@ from typing import Callable, Dict, List, Optional
 import numpy as np
 
 from sra import checkpoint as ckpt
-from sra import sweep
+from sra import distributed, sweep
 from sra.config import Config, preset
 
 
@@ -173,11 +173,19 @@ def parser(studies: Optional[Dict] = None) -> argparse.ArgumentParser:
     g.add_argument("--no-analysis", action="store_true", help="skip the REPORT.md/figures after a sweep")
     g.add_argument("--debug", action="store_true", help="show the traceback of an error")
     g.add_argument("--stop-after", type=_positive_int, default=None, help=argparse.SUPPRESS)
+    d = p.add_argument_group("several processes / hosts (jax.distributed; see sra/distributed.py, README)")
+    d.add_argument("--distributed", action="store_true", help="join a multi-process run: every process runs this "
+                   "same command; the learners are sharded over all processes' devices. Without the flags below "
+                   "the SRA_* variables of `python -m sra.launch`, else the cluster (SLURM, MPI, ...) say where")
+    d.add_argument("--coordinator", default=None, metavar="HOST:PORT", help="process 0's address (implies "
+                   "--distributed)")
+    d.add_argument("--num-processes", type=_positive_int, default=None, help="how many processes take part")
+    d.add_argument("--process-id", type=int, default=None, help="this process's index, 0..N-1")
     return p
 
 
 RESUME_FLAGS = ("resume", "steps", "checkpoint_every", "no_progress", "log_format", "tensorboard", "no_analysis",
-                "debug", "stop_after")
+                "debug", "stop_after", "distributed", "coordinator", "num_processes", "process_id")
 """What may be given with --resume: the budget (--steps extends a run) and how the run is watched."""
 
 
@@ -215,7 +223,9 @@ def main(argv=None) -> int:
 def _expected_errors():
     from sra.analysis.io import AnalysisError
     from sra.checkpoint import CheckpointError
-    return (ValueError, UsageError, sweep.TrainingError, CheckpointError, AnalysisError, FileNotFoundError,
+    from sra.distributed import DistributedError
+    return (ValueError, UsageError, sweep.TrainingError, CheckpointError, AnalysisError, DistributedError,
+            FileNotFoundError,
             NotADirectoryError, FileExistsError, PermissionError)
 
 
@@ -280,6 +290,7 @@ def _key_values(items, flag: str) -> Dict[str, str]:
 
 def run(args) -> int:
     from sra import study as study_registry
+    _join(args)
     if getattr(args, "seed", None) is not None:
         if args.seed < 0:
             raise UsageError(f"--seed must be >= 0, got {args.seed}")
@@ -322,8 +333,8 @@ def run(args) -> int:
             values = {"onset": args.onset} if "penalty" in applies else {}
             learners.conditions[0]["name"] = sweep.condition_name({**values, "entropy_coef": args.entropy_coef})
         name = config.env
-    run_dir = args.out or os.path.join(
-        "runs", f"{name}-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}")
+    run_dir = args.out or distributed.broadcast_text(os.path.join(  # process 0's clock names the run everywhere
+        "runs", f"{name}-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}"))
     every = args.checkpoint_every or max(config.buffer_size, config.total_steps // 10)
     settings = describe_settings(config, learners, args.preset or _learner_preset(args, study), budget_note)
     _describe(config, learners, run_dir)
@@ -335,7 +346,18 @@ def run(args) -> int:
                        tensorboard=args.tensorboard, on_chunk=on_chunk,
                        extra={"sweep": study.name if study else None, "settings": settings,
                               "learner_preset": args.preset or _learner_preset(args, study)})
-    return _finish(result, analyse=_analyser(study) if study is not None and not args.no_analysis else None)
+    return _finish(result, analyse=_analyser(study) if study is not None and not args.no_analysis
+                   and distributed.is_main() else None)
+
+
+def _join(args) -> None:
+    """Join a multi-process run when asked (flags or sra.launch's environment); only process 0 prints."""
+    if not (distributed.requested(args.distributed) or args.coordinator or args.num_processes is not None
+            or args.process_id is not None):
+        return
+    distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+    if not distributed.is_main():
+        sys.stdout = open(os.devnull, "w")
 
 
 def _analyser(study) -> Optional[Callable]:
@@ -367,7 +389,8 @@ def _resume(args) -> int:
     result = sweep.run(config, learners, run_dir, resume=True, checkpoint_every=every, extend=extend,
                        stop_after_updates=args.stop_after, progress="lines" if args.no_progress else "bar",
                        log_format=args.log_format, tensorboard=args.tensorboard, on_chunk=on_chunk)
-    return _finish(result, analyse=_analyser(study) if study is not None and not args.no_analysis else None)
+    return _finish(result, analyse=_analyser(study) if study is not None and not args.no_analysis
+                   and distributed.is_main() else None)
 
 
 def _describe(config: Config, learners: sweep.Learners, run_dir: str) -> None:

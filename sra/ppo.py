@@ -11,11 +11,13 @@ brax PPO's conventions (Config.action_transform, advantage_norm, entropy_reduce,
 
 from __future__ import annotations
 
+import math
 from typing import Any, Callable, Dict, NamedTuple, Sequence
 
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 from brax.training.acme import running_statistics, specs
 from flax import struct
@@ -23,7 +25,9 @@ from flax import struct
 from sra.config import Config, Hyper
 
 _ACT: Dict[str, Callable] = {"swish": nn.swish, "relu": nn.relu, "tanh": nn.tanh, "elu": nn.elu}
-_LOG_2PI_E = float(jnp.log(2 * jnp.pi * jnp.e))
+# log(2 pi e) rounded to float32 as jnp computed it, without touching a device at import (jax.distributed must
+# initialise before any computation).
+_LOG_2PI_E = float(np.float32(math.log(2 * math.pi * math.e)))
 
 
 class MLP(nn.Module):

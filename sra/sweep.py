@@ -34,6 +34,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from sra import checkpoint as ckpt
+from sra import distributed
 from sra.config import HYPER_ALIASES, Config, Hyper, scalar_fields
 from sra.runlog import MetricsLog, Progress
 from sra.loop import cached_trainer, check_hyper
@@ -307,18 +308,21 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
     if summary_freq is None:
         summary_freq = default_summary_freq(config)
     programs = compile_programs(config, learners.size, sharded)
-    hyper = jax.device_put(_pad(learners.hyper, programs.padded), programs.sharding)
-    keys = jax.device_put(_pad(learners.keys(), programs.padded), programs.sharding)
+    # Every process builds the same table and places its own devices' shards (sra.distributed).
+    hyper = distributed.global_tree(_pad(learners.hyper, programs.padded), programs.sharding)
+    keys = distributed.global_array(jax.device_get(_pad(learners.keys(), programs.padded)), programs.sharding)
+    main = distributed.is_main()  # process 0 alone writes the run directory's files and shows progress
 
     saver = None
     if run_dir is not None:
         if os.path.exists(run_dir) and not os.path.isdir(run_dir):
             raise TrainingError(f"--out {run_dir} is a file, not a directory: choose another run directory")
-        os.makedirs(run_dir, exist_ok=True)
+        if main:
+            os.makedirs(run_dir, exist_ok=True)
         spec = {"config": config.to_json(), "steps": config.total_steps, "summary_freq": summary_freq,
                 "num_updates": config.num_updates, "buffer_size": config.buffer_size,
                 "conditions": learners.conditions, "learners": learners.to_json(),
-                "env_values": config.env_values(), **(extra or {})}
+                "env_values": config.env_values(), "padded_learners": programs.padded, **(extra or {})}
         spec_path = os.path.join(run_dir, "config.json")
         started = has_checkpoint(run_dir)
         if resume and not started:  # stopped before its first checkpoint: nothing to continue, start it again
@@ -327,17 +331,21 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
         elif not resume and started:
             raise TrainingError(f"{run_dir} already holds a run; pass --resume {run_dir} to continue it "
                                 "or choose another --out (nothing was overwritten)")
-        if not resume:
+        if not resume and main:
             if os.path.exists(spec_path) and not _same_run(ckpt.read_json(spec_path), spec):
                 raise TrainingError(f"{run_dir} holds another run's config.json (no checkpoint yet); choose another "
                                     f"--out or delete {spec_path} (nothing was overwritten)")
             ckpt.write_json(spec_path, spec)
-        elif extend:
+        elif extend and main:
             ckpt.write_json(spec_path, dict(ckpt.read_json(spec_path), config=spec["config"], steps=spec["steps"],
                                             num_updates=spec["num_updates"]))
+        if resume:
+            _check_layout(ckpt.read_json(spec_path), programs.padded, learners.size)
         saver = ckpt.Checkpointer(run_dir)
     log = MetricsLog(run_dir, learners.table(), [c["name"] for c in learners.conditions], log_format,
-                     tensorboard) if run_dir else None
+                     tensorboard) if run_dir and main else None
+    if not main:
+        progress = False
 
     # SIGINT / SIGTERM (Ctrl-C, `timeout`, a cluster's pre-emption) finish the chunk in flight (or the compile),
     # checkpoint it and return: the run then continues with --resume exactly as if it had never stopped. A second
@@ -377,7 +385,8 @@ def _run_loop(config, learners, run_dir, resume, checkpoint_every, stop_after_up
             raise TrainingError(f"nothing to resume in {run_dir}: no checkpoint under {run_dir}/checkpoints")
         state = saver.restore(ckpt.abstract_like(state), latest)
         done = int(latest)
-        log.load(done)
+        if log is not None:
+            log.load(done)
     compile_s = 0.0
     chunk_n = config.updates_per_chunk
     total = config.num_updates
@@ -395,7 +404,7 @@ def _run_loop(config, learners, run_dir, resume, checkpoint_every, stop_after_up
             n = min(chunk_n - done % chunk_n, total - done)
             tc = time.time()
             state, metrics = programs.chunk(state, hyper, n, jnp.int32(done))
-            metrics = {k: np.asarray(v)[: learners.size] for k, v in jax.device_get(metrics).items()}
+            metrics = {k: v[: learners.size] for k, v in distributed.to_host(metrics).items()}
             if compile_s == 0.0:
                 compile_s = time.time() - tc
             _check_finite(metrics, learners, done)
@@ -403,7 +412,7 @@ def _run_loop(config, learners, run_dir, resume, checkpoint_every, stop_after_up
             if on_chunk is not None:
                 for k, v in (on_chunk(done, state, hyper) or {}).items():
                     column = np.full((learners.size, n), np.nan, np.float32)
-                    column[:, -1] = np.asarray(v)[: learners.size]
+                    column[:, -1] = distributed.to_host(v)[: learners.size]
                     metrics[k] = column
             collected.append(metrics)
             summary = ""
@@ -413,7 +422,9 @@ def _run_loop(config, learners, run_dir, resume, checkpoint_every, stop_after_up
                 last_return.update({k: v for k, v in log.condition_means(metrics, "return").items() if np.isfinite(v)})
                 summary = _progress_summary(last_return)
             bar.update(n, done, summary)
-            stop = (stop_after_updates is not None and done >= stop_after_updates) or bool(received)
+            # Every process stops after the same chunk when any of them got a signal.
+            stop = (stop_after_updates is not None and done >= stop_after_updates) or \
+                distributed.any_process(bool(received))
             if saver is not None and (done == total or stop or (every and done - last_saved >= every)):
                 saver.save(done, state)
                 last_saved = done
@@ -427,6 +438,18 @@ def _run_loop(config, learners, run_dir, resume, checkpoint_every, stop_after_up
         k: np.concatenate([c[k] for c in collected], axis=1) for k in (collected[0] if collected else {})}
     interrupted = signal.Signals(received[0]).name if received and done < total else None
     return Result(run_dir, arrays, state, learners, config, wall, compile_s, interrupted, done)
+
+
+def _check_layout(spec: Dict[str, Any], padded: int, size: int) -> None:
+    """A checkpoint holds the learner axis padded to a multiple of the device count it was written on; it restores
+    on any process/device layout with the same padded size (orbax re-shards it), not on others."""
+    saved = spec.get("padded_learners")
+    if saved is not None and int(saved) != padded:
+        fits = [d for d in range(1, int(saved) + 1) if int(saved) % d == 0 and math.ceil(size / d) * d == int(saved)]
+        raise TrainingError(
+            f"the checkpoint holds {saved} learner slots ({size} learners padded to a multiple of the device count "
+            f"it was written on); the {len(jax.devices())} device(s) here need {padded}. Resume on a total device "
+            f"count (all processes) of {', '.join(map(str, fits))}")
 
 
 def default_summary_freq(config: Config) -> int:

@@ -71,6 +71,12 @@ RETURN = EpisodeStat("return", "reward", label="return per episode")
 LENGTH = EpisodeStat("length", "length", label="decisions per episode")
 
 
+def local_device() -> jax.Device:
+    """Where an env's model and initial data live: this process's first device. MJX's default is
+    `jax.devices()[0]`, which in a multi-process run (sra.distributed) belongs to process 0 only."""
+    return jax.local_devices()[0]
+
+
 def episode_stats_of(env) -> Tuple[EpisodeStat, ...]:
     """`return`, `length` and what the env declares (nothing for a plain brax env)."""
     declared = tuple(getattr(getattr(env, "unwrapped", env), "episode_stats", ()))
@@ -107,7 +113,7 @@ class MjxTask(Env):
     def __init__(self, config, mj_model: mujoco.MjModel):
         self.config = config
         self.mj_model = mj_model
-        self.mjx_model = mjx.put_model(mj_model)
+        self.mjx_model = mjx.put_model(mj_model, device=local_device())
 
     # ------------------------------------------------------------------ brax Env interface
     @property

@@ -23,7 +23,7 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from sra import goals as G
-from sra.envs.base import GOAL_RGBA, LOOP, EpisodeStat, GoalTask, add_sphere
+from sra.envs.base import GOAL_RGBA, LOOP, EpisodeStat, GoalTask, add_sphere, local_device
 
 XML = """
 <mujoco model="point_mass">
@@ -99,7 +99,7 @@ class PointMass(GoalTask):
         config = config.validate()
         xml = XML.format(dt=config.dt, reach=config.reach, damping=config.damping, force=config.force)
         super().__init__(config, mujoco.MjModel.from_xml_string(xml))
-        self._data0 = mjx.put_data(self.mj_model, mujoco.MjData(self.mj_model))
+        self._data0 = mjx.put_data(self.mj_model, mujoco.MjData(self.mj_model), device=local_device())
 
     @property
     def observation_size(self) -> int:

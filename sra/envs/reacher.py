@@ -50,7 +50,7 @@ import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
 
-from sra.envs.base import ACTIVE_RGBA, INACTIVE_RGBA, LOOP, EpisodeStat, MjxTask
+from sra.envs.base import ACTIVE_RGBA, INACTIVE_RGBA, LOOP, EpisodeStat, MjxTask, local_device
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "xmls", "reacher.xml")
 
@@ -320,7 +320,7 @@ class Arm:
         # resets cost a select, not a forward pass.
         d = mujoco.MjData(m)
         mujoco.mj_forward(m, d)
-        self._init_data = mjx.put_data(m, d)
+        self._init_data = mjx.put_data(m, d, device=local_device())
 
     @property
     def action_size(self) -> int:

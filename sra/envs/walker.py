@@ -74,7 +74,7 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from sra import goals as G
-from sra.envs.base import GOAL_RGBA, LOOP, EpisodeStat, GoalTask, MjxTask, add_sphere
+from sra.envs.base import GOAL_RGBA, LOOP, EpisodeStat, GoalTask, MjxTask, add_sphere, local_device
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "xmls", "walker.xml")
 JOINTS = ("hip_fl", "knee_fl", "hip_fr", "knee_fr", "hip_bl", "knee_bl", "hip_br", "knee_br")
@@ -286,7 +286,7 @@ class Walker(MjxTask):
         self._lo, self._hi = jnp.asarray(lo, jnp.float32), jnp.asarray(hi, jnp.float32)
         self._centre = jnp.asarray((lo + hi) / 2, jnp.float32)
         self._half = jnp.asarray((hi - lo) / 2, jnp.float32)
-        self._init_data = mjx.put_data(m, rest_data(m))
+        self._init_data = mjx.put_data(m, rest_data(m), device=local_device())
 
     # ------------------------------------------------------------------ brax Env interface
     @property
