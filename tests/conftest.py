@@ -1,10 +1,32 @@
-"""Shared test setup: a persistent XLA compilation cache, so programs compiled by one test (or by a
-`train.py` subprocess) are reused by the others instead of being compiled again."""
+"""Shared test setup.
 
+No persistent XLA compilation cache by default: on the 2-core CI machine, writing one of the later training
+programs to it aborted the whole pytest process (in `put_executable_and_time`, after ~180 tests, never when the
+module ran alone), and a killed process can leave an entry that aborts XLA when read back. Programs are shared
+within a module through module-scoped fixtures instead, and each module's compiled programs are dropped after it
+(`_drop_compiled_programs`), which keeps the process's memory flat over the suite. `SRA_TEST_JAX_CACHE=1` turns a
+fresh per-session cache back on (shared with the subprocesses the tests start) for local iteration.
+"""
+
+import gc
 import os
 import tempfile
 
-# A fresh cache per test session (shared by its subprocesses and notebook kernels): an entry a killed process left
-# half-written in a long-lived cache can abort XLA when it is read back.
-_CACHE = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="sra-test-jax-cache-"))
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+import pytest
+
+if os.environ.get("SRA_TEST_JAX_CACHE") == "1":
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="sra-test-jax-cache-"))
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _drop_compiled_programs():
+    """After each test module: forget its jitted programs (sra's lru caches and JAX's own)."""
+    yield
+    import jax
+    from sra import calibrate, loop, sweep
+    calibrate._program.cache_clear()
+    sweep._programs.cache_clear()
+    loop.cached_trainer.cache_clear()
+    jax.clear_caches()
+    gc.collect()

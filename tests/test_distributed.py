@@ -86,7 +86,7 @@ def test_resume_on_another_padded_size_is_refused_with_the_counts_that_fit(inter
 def test_a_process_that_dies_stops_the_other(tmp_path):
     out = str(tmp_path / "dead")
     env = _env(XLA_FLAGS="--xla_force_host_platform_device_count=2", SRA_COORDINATOR="127.0.0.1:%d" % _port(),
-               SRA_NUM_PROCESSES="2", SRA_HEARTBEAT_S="5")
+               SRA_NUM_PROCESSES="2", SRA_HEARTBEAT_S="10")
     cmd = [sys.executable, "train.py", "--env", "point_mass", "--preset", "tiny", "--seeds", "4", "--steps",
            "200000", "--no-progress", "--out", out]
     logs = [open(tmp_path / f"p{i}.log", "w+") for i in range(2)]

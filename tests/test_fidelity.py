@@ -71,9 +71,9 @@ def test_constant_hand_observation_is_the_forearm_frame_offset():
     const_env = envs.make("sequential_reacher", "unity")
     action = jnp.asarray([0.9, -0.4, 0.6, 0.8])
     for e in (true_env, const_env):
-        s = e.reset(jax.random.PRNGKey(0))
+        s, step = e.reset(jax.random.PRNGKey(0)), jax.jit(e.step)  # one jit per env, not per step
         for _ in range(5):
-            s = jax.jit(e.step)(s, action)
+            s = step(s, action)
         hand = np.asarray(e.hand_position(s))
         if e is true_env:
             np.testing.assert_allclose(np.asarray(s.obs[29:32]), hand, atol=1e-6)

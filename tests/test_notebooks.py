@@ -56,13 +56,8 @@ def kernel_dir(tmp_path_factory):
     return d
 
 
-@pytest.fixture(scope="module")
-def jax_cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("jax_cache")
-
-
 @pytest.mark.parametrize("name", CASES)
-def test_notebook_runs(name, kernel_dir, jax_cache, tmp_path, monkeypatch):
+def test_notebook_runs(name, kernel_dir, tmp_path, monkeypatch):
     path = NOTEBOOKS / name
     book = nbformat.read(path, as_version=4)
     code = [c for c in book.cells if c.cell_type == "code"]
@@ -73,8 +68,6 @@ def test_notebook_runs(name, kernel_dir, jax_cache, tmp_path, monkeypatch):
     # The kernel inherits this environment: fast mode, and the checkout importable even if not installed
     # (the install cell is skipped when `sra` is importable, so it never reaches for the network here).
     monkeypatch.setenv("SRA_NOTEBOOK_FAST", "1")
-    if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
-        monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(jax_cache))
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
     assert importlib.util.find_spec("sra") is not None
 
@@ -86,6 +79,9 @@ def test_notebook_runs(name, kernel_dir, jax_cache, tmp_path, monkeypatch):
         client.execute()
     except nbclient.exceptions.CellExecutionError as e:
         pytest.fail(f"{name} failed in fast mode:\n{e}")
+    finally:  # the kernel manager is ours, so is its kernel (left running it holds ~1.5 GB and its threads)
+        if km.has_kernel:
+            km.shutdown_kernel(now=True)
     errors = [o for c in book.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if o.get("output_type") == "error"]
     assert not errors, errors
