@@ -41,8 +41,8 @@ def run(quick: bool = False) -> List[Dict]:
     for name in STRATEGIES:
         for seeds, actions in sizes:
             if cpu and name == "sagg_riac" and seeds > 64:
-                # two 51 x 51 local fits per action per seed: 1024 seeds ran > 10 min on the 2-core CPU without
-                # finishing; 64 seeds stand in there (1024 is a GPU row)
+                # one 51 x 51 local fit per action per seed; at many seeds the program stalled on the 2-core CPU
+                # (0 % CPU, XLA's threads all waiting: see BENCHMARKS.md); 64 seeds stand in (1024 is a GPU row)
                 seeds = 64
             compile_s, run_s = _measure(env, name, seeds, actions)
             r = common.row("babbling", variant=name, learners=seeds, actions=actions, compile_s=compile_s,

@@ -195,3 +195,19 @@ def test_maturation_bounds_commands():
 def test_bad_parameters_give_clear_errors(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_sagg_riac_fits_its_local_model_once_per_action(arm):
+    # propose's local linear fit (on the memory before the pair is stored, at the current posture) is the one
+    # learn's surprise test needs: it is carried in the Proposal, not refitted
+    s = B.make_strategy("sagg_riac", arm)
+    mem = M.memory_init(16, 3, 2)
+    for k, m in zip(jax.random.split(jax.random.PRNGKey(2), 10), jax.random.uniform(jax.random.PRNGKey(3), (10, 3))):
+        mem = M.memory_add(mem, m, arm.execute(k, m))
+    st = s.init(jax.random.PRNGKey(0)).replace(fresh=jnp.bool_(False), goal=jnp.asarray([0.3, 0.5]))  # reaching
+    prop = jax.jit(s.propose)(jax.random.PRNGKey(1), st, mem)
+    lin = B.local_linear(mem, st.theta, 8, ridge=1e-3)  # k = 2·Dm + 2, the default ridge
+    np.testing.assert_allclose(prop.expected, lin.offset + lin.jacobian @ (prop.m - st.theta), rtol=1e-5, atol=1e-6)
+    learn = jax.jit(s.learn)
+    assert int(learn(st, mem, prop, prop.expected).explorations) == 0  # landed where expected: no surprise
+    assert int(learn(st, mem, prop, prop.expected + 0.5).explorations) == 1  # far from it: exploration phase

@@ -1,8 +1,8 @@
 """Exploration strategies for goal babbling, each three pure functions over its own pytree state:
 
     state    = strategy.init(key)
-    proposal = strategy.propose(key, state, memory)        # Proposal(m, goal, aimed)
-    state    = strategy.learn(state, memory, proposal, s)   # memory: before (m, s) is stored
+    proposal = strategy.propose(key, state, memory)        # Proposal(m, goal, aimed, store, expected)
+    state    = strategy.learn(state, memory, proposal, s)   # memory: before (m, s) is stored (the same as propose's)
 
 One call of `propose` is one action: one command executed, one (m, s) pair stored. The strategies:
 
@@ -47,6 +47,7 @@ class Proposal(NamedTuple):
     goal: jax.Array  # [Ds] the outcome aimed at (zeros when nothing is aimed at)
     aimed: jax.Array  # [] bool: goal is a self-generated goal of this action (for goal statistics)
     store: jax.Array = True  # [] bool: keep (m, s) in the memory (False: a return to a posture already stored)
+    expected: Any = None  # [Ds] the outcome propose's model expects of m, for learn (sagg_riac's surprise test)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -304,11 +305,14 @@ def _sagg_riac(env, config: StrategyConfig) -> Strategy:
         # before two pairs exist there is nothing to fit: random commands (as the one-action strategies)
         booting = mem.n < config.bootstrap
         m = jnp.where(booting, jax.random.uniform(k_rnd, m_lo.shape, minval=m_lo, maxval=m_hi), m)
+        # the outcome the local model expects of m, for learn's surprise test: learn sees the same memory (the
+        # pair is stored after it) and posture, so this fit is the one it would make (one fit per action)
+        expected = lin.offset + lin.jacobian @ (m - st.theta)
         # Returns to a posture already visited (rest after the first attempt, the exploration phase's moves back)
         # cost an action but are not stored again: in a noise-free arm they would be exact duplicates, which
         # crowd out the distinct neighbours the local Jacobian is fitted on (k copies of rest: J = 0, no move).
         returning = (back_to_rest & (st.attempts > 0)) | (~st.fresh & (st.explore_left > 0) & (st.explore_left % 2 == 1))
-        return Proposal(m, goal, st.fresh, booting | ~returning)
+        return Proposal(m, goal, st.fresh, booting | ~returning, expected)
 
     def learn(st, mem, prop, s):
         goal = prop.goal
@@ -318,10 +322,8 @@ def _sagg_riac(env, config: StrategyConfig) -> Strategy:
         moved_to_rest = starting & to_rest & ~bootstrapping
         exploring = (st.explore_left > 0) & ~starting
         reaching = ~bootstrapping & ((~starting & ~exploring) | (starting & ~to_rest))
-        # expected outcome of a reaching move under the local model (refit on the memory before this pair)
-        lin = local_linear(mem, st.theta, min(k, mem.capacity), ridge=rc.ridge)
-        predicted = lin.offset + lin.jacobian @ (prop.m - st.theta)
-        surprised = reaching & (rc.n_explore > 0) & (jnp.linalg.norm(s - predicted) > rc.eps_max)
+        # expected outcome of a reaching move under the local model fitted in propose (on this same memory)
+        surprised = reaching & (rc.n_explore > 0) & (jnp.linalg.norm(s - prop.expected) > rc.eps_max)
         start = jnp.where(starting, jnp.where(moved_to_rest, s, st.x), st.start)
         # the posture after this action: reaching moves are kept unless they surprised (then: move back first)
         theta = jnp.where(moved_to_rest, prop.m, jnp.where(reaching & ~surprised, prop.m, st.theta))
