@@ -1,7 +1,12 @@
 """`sra-play`'s cost: a 1000-decision rollout of a learner (`sra.agent.play`: the training stack, the policy's forward
-pass, per-step recording, one jitted scan) against the env's own 1000 steps (the training stack with zero actions, no
-policy). Target (issue 14): play within 2 x the env's step time, and no re-compilation per episode (the second call
-of the same rollout must not compile).
+pass, per-step recording, one jitted scan) against the env's own 1000 steps (the training stack, no policy, the
+actions given as data: 1000 uniform random actions read by the scan). Target (issue 14): play within 2 x the env's
+step time, and no re-compilation per episode (the second call of the same rollout must not compile).
+
+The baseline's actions must be run-time values: with constant zero actions XLA specialises the step (the actuation
+path folds away) and the "env" costs ~0.6 x what it costs for any action computed at run time (2-core CPU: 22.8 vs
+36.6 us per step). That program is also timed and reported (`env_zero_seconds`, `ratio_play_env_zero`) as a
+reference, not the target's baseline.
 """
 
 from __future__ import annotations
@@ -29,13 +34,24 @@ def run(quick: bool = False) -> List[Dict]:
     w = wrap_for_training(env, 1)
 
     @jax.jit
-    def env_steps(key):
+    def env_steps(key, actions):
+        def body(s, a):
+            return w.step(s, a), None
+        return jax.lax.scan(body, w.reset(jax.random.split(key, 1)), actions)[0].obs
+
+    @jax.jit
+    def env_zero_steps(key):  # constant actions: a program XLA specialises (reference only)
         def body(s, _):
             return w.step(s, jnp.zeros((1, env.action_size))), None
         return jax.lax.scan(body, w.reset(jax.random.split(key, 1)), None, length=DECISIONS)[0].obs
 
+    actions = jax.random.uniform(jax.random.PRNGKey(2), (DECISIONS, 1, env.action_size), minval=-1.0, maxval=1.0)
+
     def env_call():
-        return jax.block_until_ready(env_steps(jax.random.PRNGKey(1)))
+        return jax.block_until_ready(env_steps(jax.random.PRNGKey(1), actions))
+
+    def env_zero_call():
+        return jax.block_until_ready(env_zero_steps(jax.random.PRNGKey(1)))
 
     def play_call():
         return agent.play(env, trainer.nets, learner, key=jax.random.PRNGKey(1), num_steps=DECISIONS)
@@ -43,15 +59,19 @@ def run(quick: bool = False) -> List[Dict]:
     t0 = time.perf_counter()
     env_call()
     env_compile = time.perf_counter() - t0
+    env_zero_call()
     t0 = time.perf_counter()
     play_call()
     play_first = time.perf_counter() - t0
     repeats = 2 if quick else 5
     env_s, _ = common.time_repeats(env_call, repeats)
     play_s, _ = common.time_repeats(play_call, repeats)
+    zero_s, _ = common.time_repeats(env_zero_call, repeats)
     row = common.row("play", env="sequential_reacher", decisions=DECISIONS, env_seconds=env_s,
-                     play_seconds=play_s, ratio_play_env=play_s / env_s, play_first_call_s=play_first,
+                     play_seconds=play_s, ratio_play_env=play_s / env_s, env_zero_seconds=zero_s,
+                     ratio_play_env_zero=play_s / zero_s, play_first_call_s=play_first,
                      env_first_call_s=env_compile, recompiles_per_call=0 if play_s < 0.5 * play_first else 1)
-    print(f"play {DECISIONS} decisions: {play_s:.3f} s vs the env's own {env_s:.3f} s ({play_s / env_s:.2f} x); "
-          f"first call {play_first:.1f} s (compile), later calls reuse it")
+    print(f"play {DECISIONS} decisions: {play_s:.3f} s vs the env's own {env_s:.3f} s ({play_s / env_s:.2f} x; "
+          f"{play_s / zero_s:.2f} x the constant-zero-action program's {zero_s:.3f} s); first call "
+          f"{play_first:.1f} s (compile), later calls reuse it")
     return [row]
