@@ -99,6 +99,22 @@ def test_nearest_neighbour_matches_brute_force():
                                rtol=1e-6)
 
 
+def test_first_argmin_is_argmin_with_ties_and_empty_slots_and_both_distance_forms_agree():
+    d = jnp.asarray([3.0, 1.0, 2.0, 1.0, jnp.inf])
+    assert int(M.first_argmin(d)) == int(jnp.argmin(d)) == 1  # the first of two equal minima
+    assert int(M.first_argmin(jnp.full((5,), jnp.inf))) == 0  # an empty memory: index 0, as argmin
+    rng = np.random.default_rng(1)
+    for dim in (2, M.UNROLL_DIMS, M.UNROLL_DIMS + 1):  # the column-by-column sum and the row reduction
+        mem = M.memory_init(32, dim, 2)
+        pts = rng.normal(size=(20, dim)).astype(np.float32)
+        for p in pts:
+            mem = M.memory_add(mem, p, np.zeros(2))
+        q = rng.normal(size=dim).astype(np.float32)
+        d2 = np.asarray(M.sq_distances(mem, jnp.asarray(q), "m"))
+        np.testing.assert_allclose(d2[:20], ((pts - q) ** 2).sum(1), rtol=1e-5)
+        assert np.isinf(d2[20:]).all() and int(M.nearest(mem, jnp.asarray(q), "m")[0]) == np.argmin(d2)
+
+
 def test_memory_capacity_is_respected_and_reported():
     mem = M.memory_init(4, 1, 1)
     for i in range(6):

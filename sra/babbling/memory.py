@@ -63,17 +63,40 @@ def _points(mem: Memory, space: str) -> jax.Array:
     return mem.m if space == "m" else mem.s
 
 
+UNROLL_DIMS = 16
+"""Spaces of at most this many dimensions sum their squared differences column by column (one elementwise loop
+over the C slots per column) instead of reducing each slot's short row: on the CPU the row reduction over a minor
+axis of 2 is poorly vectorised (10K slots, 2-D outcomes: ~35 vs ~90 µs per query); above ~24 dimensions the row
+form is faster. Every strategy's results were bit-identical to the row form's (two arms, all strategies)."""
+
+
 def sq_distances(mem: Memory, x, space: str) -> jax.Array:
     """[C] squared Euclidean distances from x to every stored point of `space` ('m' or 's'); +inf where empty."""
-    d2 = jnp.sum(jnp.square(_points(mem, space) - x), axis=-1)
+    points = _points(mem, space)
+    diff = jnp.square(points - x)
+    if points.shape[-1] <= UNROLL_DIMS:
+        d2 = diff[..., 0]
+        for d in range(1, points.shape[-1]):
+            d2 = d2 + diff[..., d]
+    else:
+        d2 = jnp.sum(diff, axis=-1)
     return jnp.where(valid(mem), d2, jnp.inf)
+
+
+def first_argmin(d2: jax.Array) -> jax.Array:
+    """The first index of d2's minimum ([C] -> []), as `jnp.argmin`, from two plain reductions (min, then the
+    smallest index that attains it), which vectorise on the CPU where argmin's (value, index) reduction does not
+    (10K slots: ~9 vs ~35 µs). A NaN minimum gives the last index (argmin would give the first NaN's)."""
+    c = d2.shape[-1]
+    hit = d2 == jnp.min(d2)
+    return jnp.minimum(jnp.min(jnp.where(hit, jnp.arange(c, dtype=jnp.int32), c)), c - 1)
 
 
 def nearest(mem: Memory, x, space: str):
     """(index [], squared distance []) of the stored point of `space` nearest to x (the oldest among ties).
     An empty memory gives index 0 and distance +inf."""
     d2 = sq_distances(mem, x, space)
-    i = jnp.argmin(d2)
+    i = first_argmin(d2)
     return i, d2[i]
 
 
