@@ -165,15 +165,16 @@ CALIBRATION = {
 @pytest.mark.parametrize("preset_name", ["paper", "unity", "realtime"])
 def test_calibration_of_each_preset(preset_name):
     from sra.calibrate import FIDELITY_RANDOM, calibrate
+    runs = {}
     for policy, n_envs in (("random", 16), ("scripted", 4)):
-        c = calibrate(preset_name, policy, envs_=n_envs, episodes=2)
+        c = runs[policy] = calibrate(preset_name, policy, envs_=n_envs, episodes=2)
         want = CALIBRATION[(preset_name, policy)]
         assert (c.ret, c.touches, c.penalty) == pytest.approx(want, rel=0.02, abs=0.01), (policy, c)
     # Against FIDELITY.md's random-policy table (one 32-env episode there; seed noise ~0.2 touches).
     fid = {"paper": "isi 4167, penalty per physics step", "unity": "isi 833, penalty per physics step",
            "realtime": "realtime"}[preset_name]
     ret, touches, penalty = FIDELITY_RANDOM[fid]
-    c = calibrate(preset_name, "random", envs_=16, episodes=2)
+    c = runs["random"]  # the same 16-env, 2-episode random run as above
     assert c.penalty == pytest.approx(penalty, rel=0.1) and abs(c.touches - touches) < 0.4
     assert abs(c.ret - ret) < 0.35
     # Standing still scores 0 under every preset: the trap a penalised learner can fall into.

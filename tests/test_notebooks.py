@@ -3,9 +3,8 @@
 The kernel is this interpreter (sys.executable: the venv's python), not whatever `python3` kernelspec Jupyter
 finds first. The committed notebooks must carry no outputs.
 
-The kernels share a JAX persistent compilation cache (conftest.py's, else a temp dir): in fast mode quickstart
-and critical_period train the same program (preset 'tiny', 4 learners), so the second notebook skips the
-trainer's compile.
+Each kernel compiles its own programs: there is no persistent compilation cache in the tests (conftest.py says
+why; `SRA_TEST_JAX_CACHE=1` turns one on, which the kernels inherit).
 """
 
 import importlib.util
