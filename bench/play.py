@@ -3,9 +3,9 @@ pass, per-step recording, one jitted scan) against the env's own 1000 steps (the
 actions given as data: 1000 uniform random actions read by the scan). Target (issue 14): play within 2 x the env's
 step time, and no re-compilation per episode (the second call of the same rollout must not compile).
 
-The baseline's actions must be run-time values: with constant zero actions XLA specialises the step (the actuation
-path folds away) and the "env" costs ~0.6 x what it costs for any action computed at run time (2-core CPU: 22.8 vs
-36.6 us per step). That program is also timed and reported (`env_zero_seconds`, `ratio_play_env_zero`) as a
+The baseline's actions must be run-time values: with a constant action (zeros, or 0.5: the same) XLA moves the
+action-dependent part of the step out of the loop, and the "env" costs ~0.6 x what it costs for any action computed
+at run time (2-core CPU: 22.8 vs 36.6 us per step). That program is also timed and reported (`env_zero_seconds`, `ratio_play_env_zero`) as a
 reference, not the target's baseline.
 """
 
