@@ -5,8 +5,8 @@ step time, and no re-compilation per episode (the second call of the same rollou
 
 The baseline's actions must be run-time values: with a constant action (zeros, or 0.5: the same) XLA moves the
 action-dependent part of the step out of the loop, and the "env" costs ~0.6 x what it costs for any action computed
-at run time (2-core CPU: 22.8 vs 36.6 us per step). That program is also timed and reported (`env_zero_seconds`, `ratio_play_env_zero`) as a
-reference, not the target's baseline.
+at run time (2-core CPU: 22.8 vs 36.6 us per step). That program is also timed and reported (`env_zero_seconds`,
+`ratio_play_env_zero`) as a reference, not the target's baseline.
 """
 
 from __future__ import annotations

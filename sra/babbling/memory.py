@@ -93,7 +93,8 @@ def first_argmin(d2: jax.Array) -> jax.Array:
 
 
 def nearest(mem: Memory, x, space: str):
-    """(index [], squared distance []) of the stored point of `space` nearest to x (the oldest among ties).
+    """(index [], squared distance []) of the stored point of `space` nearest to x (the lowest slot among ties:
+    the oldest pair until the ring wraps).
     An empty memory gives index 0 and distance +inf."""
     d2 = sq_distances(mem, x, space)
     i = first_argmin(d2)
