@@ -3,12 +3,17 @@ task-agnostic redesign (tests/golden/make_golden.py wrote them with the code of 
 session-start code bit for bit). Same keys -> same numbers; renamed metrics are compared under their new names.
 
 On the machine that recorded them the numbers are identical; the tolerance only absorbs XLA:CPU code generation
-on other processors and dependency versions. The walker's foot contacts amplify those differences: with the same
-code (the commit that last passed CI and today's give identical numbers) but today's dependencies (jax 0.10.2,
-mujoco-mjx 4.1.0), its metrics differ from the recording by up to 6e-4 of a metric's scale in the first update and
-up to 9e-3 by the fourth (the policy loss, a mean of near-cancelling terms, by 6 % of one element). So a chaotic case
-is compared within a fraction of each metric's largest recorded magnitude: loose enough for float drift through
-contacts, far too tight for a change to the loss, the rollout or the optimiser to pass."""
+on other processors and dependency versions. Two cases amplify those differences: the walker through its foot
+contacts, and goal_reacher_mat through the discrete choices of its curriculum (the maturational clock, the sampler
+switch; which of them was not isolated). With the same code (the commit that last passed CI and today's give
+identical numbers under the same versions), new dependency versions moved them: jax 0.10.2 with mujoco-mjx 4.1.0
+moved the walker by up to 6e-4 of a metric's scale in the first update and up to 9e-3 by the fourth (its policy loss,
+a mean of near-cancelling terms, by 6 % of one element); mujoco-mjx 4.2.0 moved goal_reacher_mat by up to 6e-3 of a
+metric's scale (its value loss; approx_kl by 2.4e-3 in the first update) and flipped one of the walker's clipped
+samples (clip_fraction 15/256 -> 14/256). So these two cases are compared within a fraction of each metric's largest
+recorded magnitude, and a count-valued metric (clip_fraction, a share of an update's minibatch samples) within one
+count: loose enough for float drift, far too tight for a change to the loss, the rollout or the optimiser to pass.
+The other four cases keep rtol 2e-4 (under mujoco-mjx 4.2.0 goal_reacher moved by at most 8e-6 of a scale)."""
 
 import os
 
@@ -22,8 +27,17 @@ RENAMED = {"range_shoulder": "range_proximal", "range_elbow": "range_distal", "e
 CHANGED = {"isi_distance_to_optimal"}
 """Metrics whose definition changed on purpose after the recording: the ISI distance is pooled over an update's ISI
 decisions (an episode without ISI decisions counted as 0 in the per-episode mean before)."""
-CHAOTIC = {"walker": 2e-2}
+CHAOTIC = {"walker": 2e-2, "goal_reacher_mat": 2e-2}
 """Cases compared within this fraction of each metric's largest recorded magnitude (see the module's docstring)."""
+COUNTED = {"clip_fraction"}
+"""Metrics that are a count over an update's minibatch samples: compared within one count in a CHAOTIC case."""
+
+
+def _one_count() -> float:
+    """1 / (samples an update's minibatch steps see): the step of a counted metric in the golden runs' config."""
+    from sra.config import preset
+    cfg, _ = preset("tiny")
+    return 1.0 / (cfg.num_envs * cfg.rollout_length * cfg.num_epochs)
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +59,8 @@ def test_first_updates_match_the_recorded_run(golden, case):
         got_key = np.asarray(got[key])
         if case in CHAOTIC:
             scale = np.nanmax(np.abs(value)) if np.isfinite(value).any() else 0.0
-            np.testing.assert_allclose(got_key, value, rtol=0, atol=CHAOTIC[case] * scale + 2e-6, equal_nan=True,
+            atol = CHAOTIC[case] * scale + 2e-6 + (1.0001 * _one_count() if key in COUNTED else 0.0)
+            np.testing.assert_allclose(got_key, value, rtol=0, atol=atol, equal_nan=True,
                                        err_msg=f"{case}/{key} (within {CHAOTIC[case]} of its scale {scale:.3g})")
         else:
             np.testing.assert_allclose(got_key, value, rtol=2e-4, atol=2e-6, equal_nan=True, err_msg=f"{case}/{key}")
