@@ -103,15 +103,20 @@ def write_results(rows: List[Dict], out: str, meta: Dict) -> int:
     # A row is replaced only by a new row of the same benchmark, label, variant, size and device: a rerun at
     # other sizes or of other variants adds to the table.
     ident = lambda r: tuple(r.get(k) for k in ("bench", "label", "variant", "learners", "batch") + DEVICE_KEYS)  # noqa: E731
-    kept = []
+    kept, old_meta = [], {}
     if os.path.exists(path):
         with open(path) as f:
-            old = json.load(f).get("rows", [])
+            old_json = json.load(f)
+        old, old_meta = old_json.get("rows", []), old_json.get("meta", {})
         mine = {ident(r) for r in rows}
         kept = [r for r in old if ident(r) not in mine]
     all_rows = kept + rows
-    meta = {"time": time.strftime("%Y-%m-%d %H:%M:%S"), "commit": _git_commit(), **common.device_info(),
+    call = {"time": time.strftime("%Y-%m-%d %H:%M:%S"), "commit": _git_commit(), **common.device_info(),
             "preallocate": os.environ.get("XLA_PYTHON_CLIENT_PREALLOCATE"), **meta}
+    # The kept rows' provenance stays: every call that wrote the file is listed, with the notes written beside them.
+    if old_meta and "calls" not in old_meta:
+        old_meta = {"calls": [old_meta]}
+    meta = {**old_meta, "calls": old_meta.get("calls", []) + [call]}
     with open(path, "w") as f:
         json.dump({"meta": meta, "rows": all_rows}, f, indent=1, default=float)
     with open(os.path.join(out, "results.md"), "w") as f:

@@ -10,8 +10,9 @@ at run time (2-core CPU: 22.8 vs 36.6 us per step). That program is also timed a
 
 `video_seconds` (issue 26): `sra-play RUN --episodes 3 --video x.mp4` at its default settings, timed end to end in a
 fresh process as a user runs it (start-up and imports, loading, the rollout's compile, rendering 750 frames of
-480x360, encoding), on a 1-update run of the `tiny` preset (the policy's size does not change the rendering).
-Target: <= 15 s on the 2-core CPU.
+480x360, encoding), on a 1-update run of the `tiny` preset (the policy's size does not change the rendering): once
+with an empty compile cache (`--compile-cache`, the first play on a machine) and once more with the stored rollout
+(`video_seconds_cached`: any later play of a run with the same shapes). Target: <= 15 s on the 2-core CPU.
 """
 
 from __future__ import annotations
@@ -76,16 +77,17 @@ def run(quick: bool = False) -> List[Dict]:
     env_s, _ = common.time_repeats(env_call, repeats)
     play_s, _ = common.time_repeats(play_call, repeats)
     zero_s, _ = common.time_repeats(env_zero_call, repeats)
-    video_s, video_frames = video_seconds()
+    video_s, video_cached_s, video_frames = video_seconds()
     row = common.row("play", env="sequential_reacher", decisions=DECISIONS, env_seconds=env_s,
                      play_seconds=play_s, ratio_play_env=play_s / env_s, env_zero_seconds=zero_s,
                      ratio_play_env_zero=play_s / zero_s, play_first_call_s=play_first,
                      env_first_call_s=env_compile, recompiles_per_call=0 if play_s < 0.5 * play_first else 1,
-                     video_episodes=VIDEO_EPISODES, video_frames=video_frames, video_seconds=video_s)
+                     video_episodes=VIDEO_EPISODES, video_frames=video_frames, video_seconds=video_s,
+                     video_seconds_cached=video_cached_s)
     print(f"play {DECISIONS} decisions: {play_s:.3f} s vs the env's own {env_s:.3f} s ({play_s / env_s:.2f} x; "
           f"{play_s / zero_s:.2f} x the constant-zero-action program's {zero_s:.3f} s); first call "
           f"{play_first:.1f} s (compile), later calls reuse it; sra-play --episodes {VIDEO_EPISODES} --video x.mp4: "
-          f"{video_s:.1f} s ({video_frames} frames)")
+          f"{video_s:.1f} s ({video_frames} frames), {video_cached_s:.1f} s with the compiled rollout cached")
     return [row]
 
 
@@ -93,16 +95,20 @@ VIDEO_EPISODES = 3
 
 
 def video_seconds(episodes: int = VIDEO_EPISODES):
-    """(seconds, frames) of `sra-play RUN --episodes N --video x.mp4` in a fresh process, on a 1-update tiny run."""
+    """(seconds of the first call, seconds of a second call, frames) of `sra-play RUN --episodes N --video x.mp4`,
+    each in a fresh process, on a 1-update tiny run: the first with an empty compile cache (it compiles the rollout
+    and stores it), the second loading the stored program."""
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     with tempfile.TemporaryDirectory(prefix="sra-bench-play-") as tmp:
         run_dir = os.path.join(tmp, "run")
         subprocess.run([sys.executable, os.path.join(root, "train.py"), "--preset", "tiny", "--steps", "128",
                         "--out", run_dir, "--no-progress"], check=True, cwd=root, capture_output=True)
-        t0 = time.perf_counter()
-        out = subprocess.run([sys.executable, "-m", "sra.agent", run_dir, "--episodes", str(episodes), "--video",
-                              os.path.join(tmp, "x.mp4"), "--no-progress"], check=True, cwd=root,
-                             capture_output=True, text=True)
-        seconds = time.perf_counter() - t0
+        seconds = []
+        for _ in range(2):
+            t0 = time.perf_counter()
+            out = subprocess.run([sys.executable, "-m", "sra.agent", run_dir, "--episodes", str(episodes), "--video",
+                                  os.path.join(tmp, "x.mp4"), "--no-progress", "--compile-cache",
+                                  os.path.join(tmp, "xla")], check=True, cwd=root, capture_output=True, text=True)
+            seconds.append(time.perf_counter() - t0)
     line = next(ln for ln in out.stdout.splitlines() if ln.startswith("video: "))
-    return seconds, int(line.split("(", 1)[1].split()[0])
+    return seconds[0], seconds[1], int(line.split("(", 1)[1].split()[0])

@@ -118,7 +118,9 @@ def load(run_dir: str, learner: int = 0, checkpoint: Optional[int] = None) -> Ag
         state = saver.restore(abstract, step)
     finally:
         saver.close()
-    one = jax.tree.map(lambda x: jnp.asarray(x[index]), state)
+    # One learner's row, sliced on the host: indexing each device array would compile a gather per leaf shape
+    # (about 1.3 s of a 3-episode sra-play on a 2-core CPU).
+    one = jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[index]), state)
     return Agent(config, cached_trainer(config), learners, index, one, run_dir, int(step))
 
 
@@ -235,6 +237,21 @@ VIDEO_EVERY = 4
 """sra-play's default --every: one frame per 4 decisions (a 3-episode video of the reacher is 750 frames)."""
 VIDEO_SIZE = "480x360"
 """sra-play's default --size."""
+COMPILE_CACHE = os.path.join(os.path.expanduser("~"), ".cache", "sra", "xla")
+"""sra-play's default --compile-cache (overridden by the environment variable SRA_COMPILE_CACHE; empty = off)."""
+COMPILE_CACHE_BYTES = 2 ** 30
+"""The compile cache's size cap: least recently used programs are evicted beyond it."""
+
+
+def enable_compile_cache(path: str) -> None:
+    """Keep compiled XLA programs in `path` (JAX's persistent compilation cache), so a later process that compiles
+    the same program (sra-play of any run with the same env and network shapes) loads it instead: on a 2-core CPU
+    the rollout's compile is about 5 s of a 3-episode sra-play. Only programs that took >= 1 s to compile are kept.
+    Reads and writes hold a file lock (the size cap turns JAX's locking on), so concurrent processes are safe."""
+    import filelock  # noqa: F401  (a dependency: JAX only locks the cache when it is importable)
+    os.makedirs(path, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_compilation_cache_max_size", COMPILE_CACHE_BYTES)
 
 
 def _positive_float(text: str) -> float:
@@ -276,6 +293,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", default=None, help="the env's camera or view (default: the env's own)")
     p.add_argument("--antialias", action="store_true", help="multisample the frames (smoother edges; on a CPU "
                    "about 3 x the rendering time)")
+    p.add_argument("--compile-cache", default=os.environ.get("SRA_COMPILE_CACHE", COMPILE_CACHE), metavar="DIR",
+                   help="keep the compiled rollout here so the next sra-play of a run of the same shapes skips the "
+                   f"compile (default $SRA_COMPILE_CACHE or {COMPILE_CACHE}; '' = off)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar while rendering")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
@@ -304,6 +324,8 @@ def _play_main(args) -> int:
     import threading
     from sra import render
     width, height = args.size if isinstance(args.size, tuple) else _size(args.size)
+    if args.compile_cache:
+        enable_compile_cache(args.compile_cache)
     probe = None
     if args.video:
         render.check_video_path(args.video)  # before the load, the rollout and the rendering

@@ -5,7 +5,9 @@ programs to it aborted the whole pytest process (in `put_executable_and_time`, a
 module ran alone), and a killed process can leave an entry that aborts XLA when read back. Programs are shared
 within a module through module-scoped fixtures instead, and each module's compiled programs are dropped after it
 (`_drop_compiled_programs`), which keeps the process's memory flat over the suite. `SRA_TEST_JAX_CACHE=1` turns a
-fresh per-session cache back on (shared with the subprocesses the tests start) for local iteration.
+fresh per-session cache back on (shared with the subprocesses the tests start) for local iteration. sra-play's own
+cache (`--compile-cache`, default under ~/.cache) is off for the suite too (`SRA_COMPILE_CACHE=""`, inherited by
+subprocesses); test_agent checks it with a cache of its own.
 """
 
 import gc
@@ -14,6 +16,7 @@ import tempfile
 
 import pytest
 
+os.environ["SRA_COMPILE_CACHE"] = ""
 if os.environ.get("SRA_TEST_JAX_CACHE") == "1":
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="sra-test-jax-cache-"))
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")

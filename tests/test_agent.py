@@ -78,8 +78,15 @@ def test_load_errors(tmp_path, goal_run):
 def test_sra_play_prints_episodes_and_errors_cleanly(goal_run, tmp_path):
     d, _, _ = goal_run
     play = [sys.executable, "-m", "sra.agent"]
-    out = subprocess.run(play + [d, "--episodes", "2"], capture_output=True, text=True, timeout=600, cwd=ROOT)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert "| episode | return | length |" in out.stdout and "| 2 |" in out.stdout
+    cache = tmp_path / "xla"
+    runs = [subprocess.run(play + [d, "--episodes", "2", "--compile-cache", str(cache)], capture_output=True,
+                           text=True, timeout=600, cwd=ROOT) for _ in range(2)]
+    for out in runs:
+        assert out.returncode == 0, out.stderr[-2000:]
+        assert "| episode | return | length |" in out.stdout and "| 2 |" in out.stdout
+        assert "compilation cache" not in out.stderr, out.stderr[-2000:]  # no unreadable entry
+    # The first process wrote the rollout's program; the second loaded it and played the same episodes.
+    assert any(f.name.startswith("jit_run") for f in cache.iterdir()), sorted(cache.iterdir())
+    assert runs[1].stdout == runs[0].stdout
     bad = subprocess.run(play + [str(tmp_path / "nope")], capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert bad.returncode == 2 and "does not exist" in bad.stderr and "Traceback" not in bad.stderr

@@ -53,7 +53,11 @@ def test_results_files(rows, tmp_path):
     kept = bench_main.write_results(train, str(tmp_path), {"quick": True})  # a later --only train run
     assert kept == 1
     data = json.loads((tmp_path / "results.json").read_text())
-    assert [r["bench"] for r in data["rows"]] == ["env", "train"] and data["meta"]["platform"] == "cpu"
+    assert [r["bench"] for r in data["rows"]] == ["env", "train"]
+    # Every call that wrote the file stays in its provenance, with notes written beside them.
+    assert [c["platform"] for c in data["meta"]["calls"]] == ["cpu", "cpu"]
+    data["meta"]["note"] = "kept"
+    (tmp_path / "results.json").write_text(json.dumps(data))
     md = (tmp_path / "results.md").read_text()
     assert "### env" in md and "### train" in md and "| cpu (cpu x1, jax" in md
     # The same rows again replace themselves; another size, variant or label adds a row beside them.
@@ -63,3 +67,5 @@ def test_results_files(rows, tmp_path):
         bench_main.write_results([dict(train[0], **extra)], str(tmp_path), {"quick": True})
         assert len(json.loads((tmp_path / "results.json").read_text())["rows"]) == before + 1, extra
     assert "### train (some XLA flags)" in (tmp_path / "results.md").read_text()
+    meta = json.loads((tmp_path / "results.json").read_text())["meta"]
+    assert meta["note"] == "kept" and len(meta["calls"]) == 6
