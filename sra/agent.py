@@ -136,8 +136,33 @@ def from_result(result, learner: int = 0) -> Agent:
                  int(np.asarray(one.update)))
 
 
+class Trajectory(NamedTuple):
+    """What one env did over T decisions: the state *before* each decision (t = 0 is the reset state), what the env
+    draws of it (`scene`, the env's `render_scene`), and the decision's reward, done and per-decision metrics.
+    Scene and metric entries read as attributes too: the reacher's `traj.active`, `traj.isi`, `traj.touched`.
+    `sra.render` draws it."""
+
+    qpos: Any                 # [T, nq] joint positions
+    reward: Any               # [T] reward of the decision taken in this state
+    done: Any                 # [T] the decision ended the episode
+    scene: Dict[str, Any]     # [T, ...] each: e.g. the reacher's active target and ISI flag, a goal task's goal
+    metrics: Dict[str, Any]   # [T, ...] the decision's per-decision metrics (the env's `step_metrics`)
+
+    def __getattr__(self, name):
+        for part in ("scene", "metrics"):
+            values = tuple.__getitem__(self, self._fields.index(part))
+            if name in values:
+                value = values[name]
+                return value > 0 if name == "touched" else value
+        raise AttributeError(f"Trajectory has no field, scene entry or metric {name!r}")
+
+    @property
+    def num_steps(self) -> int:
+        return int(np.shape(self.qpos)[0])
+
+
 class Rollout(NamedTuple):
-    trajectory: Any                   # sra.render.Trajectory
+    trajectory: Trajectory
     episodes: Dict[str, np.ndarray]   # per finished episode: return, length and the env's declared statistics
 
 
@@ -150,13 +175,12 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
     from sra.curricula import joint_range, penalty_coefficients
     from sra.envs.wrappers import wrap_for_training
     from sra.loop import write_loop_inputs
-    from sra.render import Trajectory
 
     actions = ("deterministic" if learner is not None else "random") if actions is None else actions
     if actions not in ACTIONS:
         raise ValueError(f"actions must be one of {', '.join(ACTIONS)}, got {actions!r}")
     if actions in ("deterministic", "sample") and (learner is None or nets is None):
-        raise ValueError(f"actions={actions!r} needs a learner and its networks (sra.load, or render.policy_of)")
+        raise ValueError(f"actions={actions!r} needs a learner and its networks (sra.load or sra.from_result)")
     num_steps = int(num_steps)
     if num_steps < 1:
         raise ValueError(f"num_steps must be >= 1, got {num_steps!r}")

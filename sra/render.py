@@ -1,14 +1,15 @@
-"""Videos of the sequential reacher: roll a policy out in MJX, render the states offscreen with MuJoCo.
+"""Videos of any env: render the states of a rollout offscreen with MuJoCo. This module only draws; rollouts come
+from `sra.agent` (`sra.rollout` of a loaded or in-memory learner, `sra.agent.play` of a bare env):
 
-    trainer, learner = render.policy_of(result)               # learner 0 of a `sra.sweep.run` Result
-    traj = render.rollout(trainer, learner, key=jax.random.PRNGKey(0), num_steps=200)
-    video = render.frames(trainer.env, traj)                   # uint8 [T, H, W, 3], all in memory
-    render.save_video(video, "reacher.gif")                    # or .mp4 (ffmpeg from imageio-ffmpeg)
-    render.write_video(trainer.env, traj, "reacher.mp4")       # long rollouts: rendered straight into the file
+    agent = sra.load("runs/...")                                 # or sra.from_result(result) of a sweep.run
+    traj = sra.rollout(agent, episodes=1).trajectory             # a sra.agent.Trajectory of NumPy arrays
+    video = render.frames(agent.env, traj)                       # uint8 [T, H, W, 3], all in memory
+    render.save_video(video, "reacher.gif")                      # or .mp4 (ffmpeg from imageio-ffmpeg)
+    render.write_video(agent.env, traj, "reacher.mp4")           # long rollouts: rendered straight into the file
 
-`rollout` steps one (unwrapped) env in a jitted `lax.scan` and keeps only what a picture needs (joint angles,
-active target, ISI flag, hand position); `frames` replays them on the CPU `mujoco.MjModel` (`env.mj_model`)
-with `mujoco.Renderer`: the active target is drawn opaque green, the others translucent grey, and during the
+A trajectory keeps only what a picture needs (joint angles and the env's `render_scene`: the reacher's active
+target, ISI flag and hand); `frames` replays it on the CPU `mujoco.MjModel` (`env.mj_model`) with
+`mujoco.Renderer`: the reacher's active target is drawn opaque green, the others translucent grey, and during the
 inter-stimulus interval (no active target) all are grey.
 
 Headless OpenGL
@@ -40,7 +41,7 @@ import copy
 import os
 import subprocess
 import sys
-from typing import Any, Dict, Iterable, Iterator, NamedTuple, Optional, Sequence, Union
+from typing import Any, Dict, Iterable, Iterator, Optional, Sequence, Union
 
 _HEADLESS_GL = ("egl", "osmesa")
 
@@ -56,11 +57,8 @@ _AUTO_GL = not os.environ.get("MUJOCO_GL") and not _has_display()
 if _AUTO_GL:
     os.environ["MUJOCO_GL"] = "egl"
 
-import jax  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-
-from sra import ppo  # noqa: E402
 
 from sra.envs.base import ACTIVE_RGBA, GOAL_RGBA, INACTIVE_RGBA, add_sphere  # noqa: E402,F401  (re-exported)
 GL_HELP = (
@@ -76,64 +74,10 @@ class RenderError(RuntimeError):
     """No OpenGL context could be made for offscreen rendering."""
 
 
-class Trajectory(NamedTuple):
-    """What one env did over T decisions: the state *before* each decision (t = 0 is the reset state), what the env
-    draws of it (`scene`, the env's `render_scene`), and the decision's reward, done and per-decision metrics.
-    Scene and metric entries read as attributes too: the reacher's `traj.active`, `traj.isi`, `traj.touched`."""
-
-    qpos: Any                 # [T, nq] joint positions
-    reward: Any               # [T] reward of the decision taken in this state
-    done: Any                 # [T] the decision ended the episode
-    scene: Dict[str, Any]     # [T, ...] each: e.g. the reacher's active target and ISI flag, a goal task's goal
-    metrics: Dict[str, Any]   # [T, ...] the decision's per-decision metrics (the env's `step_metrics`)
-
-    def __getattr__(self, name):
-        for part in ("scene", "metrics"):
-            values = tuple.__getitem__(self, self._fields.index(part))
-            if name in values:
-                value = values[name]
-                return value > 0 if name == "touched" else value
-        raise AttributeError(f"Trajectory has no field, scene entry or metric {name!r}")
-
-    @property
-    def num_steps(self) -> int:
-        return int(np.shape(self.qpos)[0])
+Trajectory = Any
+"""A `sra.agent.Trajectory` (what the drawing functions read: `qpos`, `scene`, `num_steps`)."""
 
 
-# ------------------------------------------------------------------------------------------------ rollout
-def policy_of(result, index: int = 0):
-    """(trainer, learner) of learner `index` of a `sra.sweep.Result`, ready for `rollout`."""
-    from sra.loop import cached_trainer
-
-    n = result.learners.size
-    if not -n <= index < n:
-        raise IndexError(f"learner index {index} out of range: the result has {n} learner(s)")
-    learner = jax.tree.map(lambda x: x[index % n], result.state.learner)
-    return cached_trainer(result.config), learner
-
-
-def rollout(source, learner: Optional[ppo.Learner] = None, *, key: Optional[jax.Array] = None,
-            num_steps: int = 200, actions: Optional[str] = None) -> Trajectory:
-    """Roll one env out for `num_steps` decisions with the training stack's resets; returns a `Trajectory` of NumPy
-    arrays. (`sra.agent.rollout` does the same for a loaded agent, with its learner's env fields and curriculum
-    inputs, and adds the finished episodes' statistics.)
-
-    source: a `sra.loop.Trainer` (its `env` and `nets`) or a bare env (then no learner can be used).
-    learner: a `ppo.Learner` (e.g. from `policy_of(result)`); its policy acts on normalised observations.
-    actions: 'deterministic' (the policy's mean; the default with a learner), 'sample' (the stochastic policy),
-      'random' (uniform in [-1, 1]; the default without a learner) or 'zero' (no action).
-    """
-    from sra import agent
-    trainer = source if hasattr(source, "env") and hasattr(source, "nets") else None
-    env = source.env if trainer is not None else source
-    if learner is not None and trainer is None:
-        raise ValueError("a learner's policy needs its networks: pass the Trainer (sra.loop.make_train or "
-                         "render.policy_of), not the bare env")
-    return agent.play(env, trainer.nets if trainer is not None else None, learner, key=key, num_steps=num_steps,
-                      actions=actions).trajectory
-
-
-# ------------------------------------------------------------------------------------------------ rendering
 def _probe(backend: str) -> Optional[str]:
     """None if a `backend` context starts in a fresh interpreter (this one's environment), else why not."""
     env = dict(os.environ, MUJOCO_GL=backend)

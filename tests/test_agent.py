@@ -41,6 +41,18 @@ def test_load_restores_the_trained_learner_exactly(goal_run):
     assert sra.load(d, learner=-1).seed == 4
 
 
+def test_from_result_is_the_learner_load_restores(goal_run):
+    d, res, _ = goal_run
+    mem, disk = sra.from_result(res, learner=1), sra.load(d, learner=1)
+    assert mem.seed == disk.seed == 4 and mem.updates_done == disk.updates_done == res.config.num_updates
+    for a, b in zip(jax.tree.leaves(mem.state), jax.tree.leaves(disk.state)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    a, b = (sra.rollout(x, episodes=1, key=jax.random.PRNGKey(3)) for x in (mem, disk))
+    np.testing.assert_array_equal(a.trajectory.qpos, b.trajectory.qpos)
+    with pytest.raises(ValueError, match="out of range"):
+        sra.from_result(res, learner=2)
+
+
 def test_loaded_agent_reproduces_the_training_runs_deterministic_evaluation(goal_run):
     d, res, goals = goal_run
     agent = sra.load(d, learner=0)

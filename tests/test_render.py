@@ -4,6 +4,7 @@ Rendering needs an OpenGL backend (see sra/render.py: MUJOCO_GL=egl with Mesa's 
 one the rendering tests skip with the reason; set SRA_REQUIRE_GL=1 (as CI does) to make that a failure instead.
 """
 
+import ast
 import ctypes.util
 import os
 import subprocess
@@ -14,7 +15,7 @@ import jax
 import numpy as np
 import pytest
 
-from sra import envs, ppo, render
+from sra import agent, envs, ppo, render
 from sra.config import preset
 from sra.loop import cached_trainer
 
@@ -30,7 +31,7 @@ def touchy():
     pattern of a rollout with the arm at rest is touch, ISI, ISI, touch, ... and restarts at each episode."""
     env = envs.make("sequential_reacher", "realtime", touch_radius=100.0, isi=4 * ISI_DECISIONS,
                     episode_length=EPISODE)  # realtime: no ISI carry-over, so each episode starts with a target
-    return env, render.rollout(env, key=jax.random.PRNGKey(0), num_steps=STEPS, actions="zero")
+    return env, agent.play(env, key=jax.random.PRNGKey(0), num_steps=STEPS, actions="zero").trajectory
 
 
 @pytest.fixture(scope="module")
@@ -79,8 +80,8 @@ def test_rollout_with_policy_is_deterministic_per_key():
     config, _ = preset("tiny")
     trainer = cached_trainer(config)
     learner = ppo.init_learner(trainer.nets, jax.random.PRNGKey(1), trainer.env.observation_size)
-    a = render.rollout(trainer, learner, key=jax.random.PRNGKey(2), num_steps=12)
-    b = render.rollout(trainer, learner, key=jax.random.PRNGKey(2), num_steps=12)
+    a = agent.play(trainer.env, trainer.nets, learner, key=jax.random.PRNGKey(2), num_steps=12).trajectory
+    b = agent.play(trainer.env, trainer.nets, learner, key=jax.random.PRNGKey(2), num_steps=12).trajectory
     for x, y in zip(jax.tree.leaves(tuple(a)), jax.tree.leaves(tuple(b))):
         np.testing.assert_array_equal(x, y)
     assert a.qpos.shape == (12, 4) and np.isfinite(a.qpos).all()
@@ -90,16 +91,25 @@ def test_rollout_with_policy_is_deterministic_per_key():
 def test_rollout_argument_errors():
     env = envs.make("sequential_reacher")
     with pytest.raises(ValueError, match="needs a learner"):
-        render.rollout(env, actions="deterministic")
+        agent.play(env, actions="deterministic")
     with pytest.raises(ValueError, match="needs an Agent"):
         import sra
         sra.rollout(env, steps=3, actions="sample")
-    with pytest.raises(ValueError, match="Trainer"):
-        render.rollout(env, learner=object())
+    with pytest.raises(ValueError, match="needs a learner and its networks"):
+        agent.play(env, learner=object())
     with pytest.raises(ValueError, match="actions must be one of"):
-        render.rollout(env, actions="wild")
+        agent.play(env, actions="wild")
     with pytest.raises(ValueError, match="num_steps"):
-        render.rollout(env, num_steps=0)
+        agent.play(env, num_steps=0)
+
+
+def test_render_only_draws():
+    """sra.render imports nothing of training or of sra.agent: rollouts live in sra.agent, which imports render for
+    sra-play's video, so the two never import each other."""
+    tree = ast.parse(open(render.__file__).read())
+    names = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert {m for m in names if m.split(".")[0] == "sra"} <= {"sra.envs.base"}
 
 
 # ------------------------------------------------------------------------------------------------ frames
@@ -117,7 +127,7 @@ def test_frames_show_the_active_target_and_hide_it_in_the_isi(gl, touchy):
 
 def test_frames_colour_the_right_target(gl, touchy):
     env, traj = touchy
-    crafted = render.Trajectory(qpos=np.zeros((4, 4)), reward=np.zeros(4), done=np.zeros(4, bool),
+    crafted = agent.Trajectory(qpos=np.zeros((4, 4)), reward=np.zeros(4), done=np.zeros(4, bool),
                                 scene={"active": np.arange(4), "isi": np.zeros(4, bool)}, metrics={})
     video = render.frames(env, crafted, width=W, height=H, camera="oblique")
     centres = []
@@ -151,9 +161,9 @@ def test_default_backend_falls_back_to_osmesa_when_egl_cannot_start():
     made to fail by pointing glvnd at no EGL vendor)."""
     code = textwrap.dedent("""
         import numpy as np
-        from sra import envs, render
+        from sra import agent, envs, render
         env = envs.make("sequential_reacher")
-        t = render.Trajectory(np.zeros((1, 4)), np.zeros(1), np.zeros(1, bool),
+        t = agent.Trajectory(np.zeros((1, 4)), np.zeros(1), np.zeros(1, bool),
                               {"active": np.zeros(1, int), "isi": np.zeros(1, bool)}, {})
         frame = render.frames(env, t, 64, 48)[0]
         print(render.gl_backend(), float(frame.std()))
