@@ -33,3 +33,17 @@ def _drop_compiled_programs():
     loop.cached_trainer.cache_clear()
     jax.clear_caches()
     gc.collect()
+
+
+@pytest.fixture(scope="session")
+def gl():
+    """The headless OpenGL backend sra.render uses; skips (or, with SRA_REQUIRE_GL=1 as in CI, fails) when no
+    OpenGL context can be made."""
+    from sra import envs, render
+    try:
+        render.make_renderer(envs.make("point_mass").mj_model, 64, 48).close()
+    except render.RenderError as e:
+        if os.environ.get("SRA_REQUIRE_GL"):
+            pytest.fail(f"SRA_REQUIRE_GL is set but rendering is unavailable: {e}")
+        pytest.skip(f"no OpenGL backend for offscreen rendering: {e}")
+    return render.gl_backend()

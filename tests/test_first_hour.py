@@ -44,17 +44,6 @@ def resumed(run):
     return out.getvalue()
 
 
-@pytest.fixture(scope="module")
-def gl():
-    from sra import envs, render
-    try:
-        render.make_renderer(envs.make("point_mass").mj_model, 64, 48).close()
-    except render.RenderError as e:
-        if os.environ.get("SRA_REQUIRE_GL"):
-            pytest.fail(f"SRA_REQUIRE_GL is set but rendering is unavailable: {e}")
-        pytest.skip(f"no OpenGL backend for offscreen rendering: {e}")
-
-
 # ------------------------------------------------------------------------------------------------ videos
 def test_mp4_is_written_with_the_default_dependencies(tmp_path):
     """`pip install -e .` brings the mp4 encoder (imageio-ffmpeg's ffmpeg); sra needs nothing else to write one."""

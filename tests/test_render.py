@@ -34,19 +34,6 @@ def touchy():
     return env, agent.play(env, key=jax.random.PRNGKey(0), num_steps=STEPS, actions="zero").trajectory
 
 
-@pytest.fixture(scope="module")
-def gl():
-    """Skips (or, with SRA_REQUIRE_GL=1, fails) when no OpenGL context can be made."""
-    env = envs.make("sequential_reacher")
-    try:
-        render.make_renderer(env.mj_model, 64, 48).close()
-    except render.RenderError as e:
-        if os.environ.get("SRA_REQUIRE_GL"):
-            pytest.fail(f"SRA_REQUIRE_GL is set but rendering is unavailable: {e}")
-        pytest.skip(f"no OpenGL backend for offscreen rendering: {e}")
-    return render.gl_backend()
-
-
 def green(frame):
     """Mask of the active target's green pixels."""
     r, g, b = (frame[..., i].astype(int) for i in range(3))

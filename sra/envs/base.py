@@ -17,6 +17,12 @@ Every sra env is a brax `Env` (`reset(rng) -> State`, `step(state, action) -> St
 - optional hooks `after_reset(state)` (a goal task starts the episode at its pending goal) and
   `carry_over(prev, fresh)` (what of a finished episode runs on into the next, e.g. the reacher's ISI).
 
+What the loop and the wrappers read of every state (`reset` puts it there, `step` keeps it): `info["rng"]` (the
+auto-reset draws the next episode's key from it), `info["truncation"]` (1 where the decision hit the time limit),
+`info["loop"]` with the declared loop inputs, and `metrics` with the declared `step_metrics` and the signals the
+`episode_stats` sum; reset and step states share one structure. tests/test_env_contract.py checks every registered
+env against this.
+
 `MjxTask` (after Playground's `MjxEnv`) holds what every MJX task shares: the model and its MJX copy, `dt`, the
 non-finite check and the episode clock. `GoalTask` adds the goal-space contract SAGG-RIAC and the evaluation
 need: `goal_dim`, `goal_lower` / `goal_upper`, `uniform_goal`, `fixed_targets`, `reachable`, `achieved`,
@@ -104,7 +110,8 @@ class MjxTask(Env):
 
     episode_stats: Tuple[EpisodeStat, ...] = ()
     step_metrics: Tuple[str, ...] = ()
-    """Per-decision signals `step` puts in `State.metrics` (zeros at `reset`)."""
+    """Per-decision signals `step` puts in `State.metrics`; `reset` puts them there too (zeros, except what describes
+    the episode's start, e.g. a goal task's `goal`), since `lax.scan` needs the same structure from both."""
     traced_params: Tuple[str, ...] = ()
     goal_conditioned = False
     carry_over = None
