@@ -459,11 +459,12 @@ def _finish(result: sweep.Result, analyse: Optional[Callable] = None, start_upda
             tenth = max(1, cols.size // 10)
             return float(np.nanmean(x[:, cols[:tenth]])), float(np.nanmean(x[:, cols[-tenth:]]))
 
-        a, b = first_last(m["return"])
-        print(f"return per episode: first tenth of training {a:.4g} -> last tenth {b:.4g}")
-        if "touches" in m and np.nansum(m["touches"]) > 0:  # envs with targets
-            a, b = first_last(m["touches"])
-            print(f"touches per episode: first tenth of training {a:.2f} -> last tenth {b:.2f}")
+        from sra.envs.base import episode_stats_of
+        from sra.loop import cached_trainer
+        for stat in episode_stats_of(cached_trainer(result.config).env):  # the env's own headline statistics
+            if stat.headline and stat.name in m:
+                a, b = first_last(m[stat.name])
+                print(f"{stat.label or stat.name}: first tenth of training {a:.4g} -> last tenth {b:.4g}")
         if "goal_reachable_frac" in m:
             (fa, fb), (ca, cb) = first_last(m["goal_reachable_frac"]), first_last(m["competence"])
             print(f"goals within reach: first tenth {fa:.2f} -> last tenth {fb:.2f}; competence {ca:.2f} -> {cb:.2f}")

@@ -64,16 +64,18 @@ class EpisodeStat:
     or 'reward'), divided by the episode's sum of `per` ('length' = decisions) when given.
 
     Per update the loop reports the mean over the episodes that finished in it, or with `pooled` the ratio of the
-    sums over those episodes (e.g. response time: all touches' response times / all touches)."""
+    sums over those episodes (e.g. response time: all touches' response times / all touches). `label` names it for
+    people; `headline` stats are the ones a run's end-of-training summary prints (first vs last tenth)."""
 
     name: str
     total: str
     per: Optional[str] = None
     pooled: bool = False
     label: str = ""
+    headline: bool = False
 
 
-RETURN = EpisodeStat("return", "reward", label="return per episode")
+RETURN = EpisodeStat("return", "reward", label="return per episode", headline=True)
 LENGTH = EpisodeStat("length", "length", label="decisions per episode")
 
 

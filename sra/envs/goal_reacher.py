@@ -48,7 +48,7 @@ STEP_METRICS = ("goal", "start", "outcome", "competence", "attempt_done", "reach
                 "displacement", "penalty", "nonfinite")
 OUTCOMES = ("closest", "final")
 EPISODE_STATS = (
-    EpisodeStat("touches", "touched", label="goals touched per episode"),
+    EpisodeStat("touches", "touched", label="goals touched per episode", headline=True),
     EpisodeStat("distance_moved", "displacement", per="length", label="distance moved per decision"),
     EpisodeStat("distance_to_goal", "dist", per="length", label="mean distance to the goal per decision"),
 )

@@ -66,7 +66,7 @@ STEP_METRICS = (
     "nonfinite",        # 1.0 if the physics state went NaN/inf (the env is then done)
 )
 EPISODE_STATS = (
-    EpisodeStat("touches", "touched", label="touches per episode"),
+    EpisodeStat("touches", "touched", label="touches per episode", headline=True),
     EpisodeStat("response_time", "response_time", per="touched", pooled=True,
                 label="response time (decisions)"),
     EpisodeStat("distance_moved", "displacement", per="length", label="distance moved per decision"),

@@ -103,12 +103,12 @@ PRIMITIVE_METRICS = (
     "nonfinite",
 )
 EPISODE_STATS = (
-    EpisodeStat("forward_velocity", "forward_velocity", per="length", label="forward velocity (m/s)"),
+    EpisodeStat("forward_velocity", "forward_velocity", per="length", label="forward velocity (m/s)", headline=True),
     EpisodeStat("distance_moved", "displacement", per="length", label="torso distance moved per decision (m)"),
     EpisodeStat("falls", "fallen", label="falls per episode"),
 )
 PRIMITIVE_STATS = (
-    EpisodeStat("touches", "touched", label="attempts within the success radius per episode"),
+    EpisodeStat("touches", "touched", label="attempts within the success radius per episode", headline=True),
     EpisodeStat("distance_moved", "displacement", per="length", label="torso distance moved per attempt (m)"),
     EpisodeStat("distance_to_goal", "dist", per="length", label="distance of the outcome to the goal"),
 )
