@@ -92,15 +92,16 @@ def _act(nets, mode: str, action_size: Optional[int] = None):
 def load(run_dir: str, learner: int = 0, checkpoint: Optional[int] = None) -> Agent:
     """Learner `learner` (a row of the run's learner table; negative counts from the end) of the run in
     `run_dir`, from its newest checkpoint (or `checkpoint`, an update number)."""
-    from sra import sweep
     from sra.config import Config
+    from sra.learners import Learners
     from sra.loop import cached_trainer
+    from sra.programs import compile_programs, pad
 
     if not os.path.isdir(run_dir):
         raise FileNotFoundError(f"run directory {run_dir!r} does not exist")
     spec = ckpt.read_json(os.path.join(run_dir, "config.json"))
     config = Config.from_json(spec["config"])
-    learners = sweep.Learners.from_json(spec["learners"])
+    learners = Learners.from_json(spec["learners"])
     n = learners.size
     if not -n <= int(learner) < n:
         raise ValueError(f"learner {learner} is out of range: {run_dir} holds {n} learner(s) (0..{n - 1})")
@@ -111,9 +112,9 @@ def load(run_dir: str, learner: int = 0, checkpoint: Optional[int] = None) -> Ag
         if step is None:
             raise ckpt.CheckpointError(f"{run_dir} has no checkpoint yet (checkpoints/ is empty): nothing to load; "
                                        f"resume the run with --resume {run_dir}")
-        programs = sweep.compile_programs(config, n)
-        hyper = sweep._pad(learners.hyper, programs.padded)
-        keys = sweep._pad(learners.keys(), programs.padded)
+        programs = compile_programs(config, n)
+        hyper = pad(learners.hyper, programs.padded)
+        keys = pad(learners.keys(), programs.padded)
         abstract = jax.eval_shape(jax.vmap(cached_trainer(config).init), hyper, keys)
         state = saver.restore(abstract, step)
     finally:

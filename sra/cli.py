@@ -534,7 +534,8 @@ def describe_settings(config: Config, learners, learner_preset: str, budget_note
         "value_coef")]
     curricula = ", ".join(c.name for c in trainer.curricula) or "none"
     if "penalty" in curricula:
-        onsets = [sweep._fmt_steps(v) for v in np.unique(np.asarray(h.onset))]
+        from sra.learners import fmt_steps
+        onsets = [fmt_steps(v) for v in np.unique(np.asarray(h.onset))]
         curricula += (f" (movement penalty {_vals(np.unique(np.asarray(h.penalty)))} from learner step "
                       f"{onsets[0] if len(onsets) == 1 else '{' + ', '.join(onsets) + '}'})")
     varied = sorted({k for c in learners.conditions for k in c if k not in ("name", "seeds")})

@@ -41,7 +41,7 @@ import copy
 import os
 import subprocess
 import sys
-from typing import Any, Dict, Iterable, Iterator, Optional, Sequence, Union
+from typing import Any, Iterable, Iterator, Optional, Sequence, Union
 
 _HEADLESS_GL = ("egl", "osmesa")
 

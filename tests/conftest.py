@@ -27,9 +27,9 @@ def _drop_compiled_programs():
     """After each test module: forget its jitted programs (sra's lru caches and JAX's own)."""
     yield
     import jax
-    from sra import calibrate, loop, sweep
+    from sra import calibrate, loop, programs
     calibrate._program.cache_clear()
-    sweep._programs.cache_clear()
+    programs._programs.cache_clear()
     loop.cached_trainer.cache_clear()
     jax.clear_caches()
     gc.collect()
