@@ -118,10 +118,12 @@ def parser(studies: Optional[Dict] = None) -> argparse.ArgumentParser:
     g.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                    help="sweeps: a study's own option (e.g. --option groups=paper,unity for fidelity)")
     g.add_argument("--groups", default=None, help=argparse.SUPPRESS)  # = --option groups=...
-    g.add_argument("--goals", default=None, help="goal sampler for goal-conditioned envs (--env goal_reacher): "
-                   "sagg | riac | uniform | fixed (the paper's four targets) | reachable (the oracle: uniform over the "
-                   "goals the arm can reach); 'switch' lets each learner's traced Hyper.goal_sampler pick one of "
-                   "Config.switch_samplers (the sagg_reacher sweep uses it)")
+    from sra.goals.samplers import sampler_names
+    g.add_argument("--goals", default=None, help="goal sampler for goal-conditioned envs (--env goal_reacher), one "
+                   f"of {' | '.join(sampler_names())} or switch. Built in: sagg and riac grow region trees, uniform "
+                   "draws over the goal box, fixed cycles the paper's four targets, reachable is the oracle "
+                   "(uniform over the goals the arm can reach); 'switch' lets each learner's traced "
+                   "Hyper.goal_sampler pick one of Config.switch_samplers (the sagg_reacher sweep uses it)")
     g.add_argument("--maturation", action="store_true", help="McSAGG's maturational clock: joint command "
                    "ranges open with competence progress, proximal before distal (needs --goals)")
     g = p.add_argument_group("budget and sizes")
