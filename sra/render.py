@@ -74,10 +74,6 @@ class RenderError(RuntimeError):
     """No OpenGL context could be made for offscreen rendering."""
 
 
-Trajectory = Any
-"""A `sra.agent.Trajectory` (what the drawing functions read: `qpos`, `scene`, `num_steps`)."""
-
-
 def _probe(backend: str) -> Optional[str]:
     """None if a `backend` context starts in a fresh interpreter (this one's environment), else why not."""
     env = dict(os.environ, MUJOCO_GL=backend)
@@ -191,7 +187,7 @@ def _camera(env, model: mujoco.MjModel, camera):
     return camera
 
 
-def iter_frames(env, trajectory: Trajectory, width: int = 480, height: int = 360,
+def iter_frames(env, trajectory: Any, width: int = 480, height: int = 360,
                 camera: Union[str, int, dict, mujoco.MjvCamera, None] = None, steps: Optional[Sequence[int]] = None,
                 shadows: Optional[bool] = None, antialias: Optional[bool] = None) -> Iterator[np.ndarray]:
     """The pictures of `frames`, one at a time (each a new uint8 [height, width, 3] array): what a video writer
@@ -240,13 +236,14 @@ def _has_floor(model: mujoco.MjModel) -> bool:
     return bool(np.any(np.asarray(model.geom_type) == int(mujoco.mjtGeom.mjGEOM_PLANE)))
 
 
-def frames(env, trajectory: Trajectory, width: int = 480, height: int = 360,
+def frames(env, trajectory: Any, width: int = 480, height: int = 360,
            camera: Union[str, int, dict, mujoco.MjvCamera, None] = None, steps: Optional[Sequence[int]] = None,
            shadows: Optional[bool] = None, antialias: Optional[bool] = None) -> np.ndarray:
     """uint8 [T, height, width, 3]: one picture per step of `trajectory` (or per index in `steps`), for any env.
     Every picture stays in memory (T x height x width x 3 bytes: 3,000 frames of 480x360 are 1.5 GB): for a video
     of a long rollout use `write_video`, which streams them to the file.
 
+    trajectory: a `sra.agent.Trajectory` (`sra.rollout(...).trajectory`, or one built from recorded arrays).
     env: the env the trajectory came from: its CPU `mj_model`, and how it draws a step (`render_frame(model, scene,
       mjv_scene)`: the reacher colours its active target, a goal task draws its goal).
     camera: None (the env's own view, `render_camera`), a camera name of the model (the reacher's 'oblique',
@@ -266,7 +263,7 @@ def frames(env, trajectory: Trajectory, width: int = 480, height: int = 360,
     return out if out is not None else np.empty((0, int(height), int(width), 3), np.uint8)
 
 
-def write_video(env, trajectory: Trajectory, path: Union[str, os.PathLike], width: int = 480, height: int = 360,
+def write_video(env, trajectory: Any, path: Union[str, os.PathLike], width: int = 480, height: int = 360,
                 camera: Union[str, int, dict, mujoco.MjvCamera, None] = None, steps: Optional[Sequence[int]] = None,
                 fps: float = 12.5, shadows: Optional[bool] = None, antialias: Optional[bool] = None,
                 progress: bool = False) -> str:
