@@ -152,12 +152,14 @@ def test_conditions_with_env_fields_validate():
 
 # --------------------------------------------------------------------------------------------- calibration
 # Measured with sra.calibrate (seed 0; random: 16 envs x 2 episodes, scripted: 4 envs x 2 episodes), per episode:
-# (return, touches, penalty). A preset that drifts from these values fails here.
+# (return, touches, penalty). A preset that drifts from these values fails here. Re-measured for one entry when pip
+# moved to mujoco / mujoco-mjx 4.2.0 (2026-12-20) with the code unchanged: unity/scripted's penalty went from 0.430 to
+# 0.402 (-7 %; return 3.55 -> 3.60, touches 4.5 unchanged); the other five stayed within the tolerance.
 CALIBRATION = {
     ("paper", "random"): (-0.927, 0.375, 1.198),
     ("paper", "scripted"): (0.641, 1.0, 0.282),
     ("unity", "random"): (-0.792, 0.5625, 1.198),
-    ("unity", "scripted"): (3.55, 4.5, 0.430),
+    ("unity", "scripted"): (3.596, 4.5, 0.402),
     ("realtime", "random"): (0.227, 0.719, 0.299),
     ("realtime", "scripted"): (10.16, 11.625, 0.204),
 }
