@@ -9,11 +9,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from sra.goals.alpgmm import factory as _alpgmm
 from sra.goals.baselines import reachable_sample, targets_init, targets_sample, uniform_init, uniform_sample
 from sra.goals.tree import SaggConfig, init, sample, stats, update
 
 
-SAMPLERS = ("sagg", "riac", "uniform", "fixed", "reachable")
+SAMPLERS = ("sagg", "riac", "uniform", "fixed", "reachable", "alpgmm")
 """The samplers sra ships (`sampler_names()` includes any registered later)."""
 
 
@@ -85,7 +86,9 @@ def sampler_names() -> tuple:
 def make_sampler(kind: str, lower, upper, targets=None, config: SaggConfig | None = None, reachable=None) -> Sampler:
     """The sampler `kind` over the goal box lower, upper [D]: 'sagg' / 'riac' (a region tree with `config`, whose
     mode is set to `kind`), 'uniform' (in the box), 'fixed' (uniformly one of `targets` [K, D]), 'reachable' (the
-    oracle: uniform over the part of the box where `reachable` holds), or any registered with `register_sampler`."""
+    oracle: uniform over the part of the box where `reachable` holds), 'alpgmm' (ALP-GMM, Portelas et al. 2019:
+    a Gaussian mixture over recent (goal, absolute learning progress) points, `sra.goals.alpgmm`; `config` is
+    ignored), or any registered with `register_sampler`."""
     if kind not in _FACTORIES:
         raise ValueError(f"unknown goal sampler {kind!r}; valid: {', '.join(_FACTORIES)}")
     return _FACTORIES[kind](lower, upper, targets, config, reachable=reachable)
@@ -96,3 +99,4 @@ register_sampler("riac", _tree("riac"))
 register_sampler("uniform", _uniform)
 register_sampler("fixed", _fixed)
 register_sampler("reachable", _reachable)
+register_sampler("alpgmm", _alpgmm)
