@@ -13,6 +13,12 @@ range, held for `substeps` physics steps. Reward = forward_reward_weight × tors
 falls below `min_height` or its up axis tilts below `min_up`, and is truncated (done 1, truncation 1) after
 `episode_length` decisions.
 
+Energy penalty (`WalkerConfig.energy_penalty`, off by default): the walker then declares the loop input
+`penalty_coef` (default 0.0), which the critical-period curriculum (`sra.curricula.PenaltyOnset`) sets to
+`Hyper.penalty` from its onset on, and every decision's reward loses penalty_coef × energy, where energy is the
+actuators' mechanical work over the decision, Σ_substeps dt · Σ_joints |τ_j · q̇_j| (J; `metrics['energy']`,
+reported per decision as the episode statistic `energy`). Off, the program is the one without the field.
+
 `WalkerPrimitives` (Baranes & Oudeyer's locomotion experiment, docs/walker.md): one
 decision is one primitive period T = 2π/ω (`period_substeps` physics steps, under `lax.scan`), during which
 servo i tracks q_i(t) = m_i + a_i·sin(ω·t + φ_i), t from 0 at the decision's start, clipped to the joint's
@@ -107,6 +113,15 @@ EPISODE_STATS = (
     EpisodeStat("distance_moved", "displacement", per="length", label="torso distance moved per decision (m)"),
     EpisodeStat("falls", "fallen", label="falls per episode"),
 )
+ENERGY_METRICS = (
+    "energy",            # the actuators' work over the decision: sum over substeps of dt sum_j |tau_j qdot_j| (J)
+    "penalty",           # penalty_coef x energy: what the decision's reward lost (>= 0)
+)
+"""Per-decision signals the joint-action walker adds with `energy_penalty` on."""
+ENERGY_STATS = (
+    EpisodeStat("energy", "energy", per="length", label="actuator energy per decision (J)"),
+    EpisodeStat("energy_penalty", "penalty", per="length", label="energy penalty per decision"),
+)
 PRIMITIVE_STATS = (
     EpisodeStat("touches", "touched", label="attempts within the success radius per episode", headline=True),
     EpisodeStat("distance_moved", "displacement", per="length", label="torso distance moved per attempt (m)"),
@@ -137,8 +152,23 @@ class WalkerConfig:
     """Fallen when the z component of the torso's up axis drops below this (0: tilted past 90°)."""
     reset_noise: float = 0.05
     """Episode starts: joint angles + U(−n, n) rad (clipped to range) and joint velocities + n·N(0, 1) rad/s."""
+    energy_penalty: bool = False
+    """Charge the actuators' energy (the locomotion critical period, sweeps/walker_critical_period.py): the env
+    declares the loop input `penalty_coef` (default 0.0: `sra.curricula.PenaltyOnset` writes `Hyper.penalty` there
+    from the onset on) and each decision's reward loses penalty_coef × energy, energy = Σ over the decision's
+    substeps of dt · Σ_j |τ_j · q̇_j| in joules (τ_j the actuator's torque on hinge j, q̇_j its velocity, both at
+    the substep's start: the power `mjx.step` integrates with), reported as `metrics['energy']` and the episode
+    statistic `energy` (J per decision). Why mechanical work and not Σ action²: the reward already charges
+    ctrl_cost_weight × |action|², and an action is a servo *target*, so |action|² costs holding a pose (standing
+    with bent knees) as much as moving, while |τ·q̇| is zero for a body at rest and grows with how hard and how
+    fast the joints move — the walker's counterpart of the reacher's movement penalty (hand displacement), and
+    the positive-plus-negative work that locomotion studies use as the metabolic proxy of a gait (absolute
+    work, since muscles and servos spend energy braking too). False: no loop input, no energy metrics, the
+    reward as without the field — the program is the one this env compiled before the field existed."""
 
     def validate(self) -> "WalkerConfig":
+        if not isinstance(self.energy_penalty, (bool, np.bool_)):
+            raise ValueError(f"energy_penalty must be True or False, got {self.energy_penalty!r}")
         if not self.dt > 0:
             raise ValueError(f"dt must be > 0 seconds, got {self.dt!r}")
         for name in ("substeps", "episode_length"):
@@ -157,7 +187,7 @@ class WalkerConfig:
 class WalkerPrimitivesConfig(WalkerConfig):
     """The body's fields are `WalkerConfig`'s (dt, min_height, min_up for the `fallen` metric, reset_noise,
     episode_length); the joint task's (substeps, forward_reward_weight, healthy_reward, ctrl_cost_weight) are
-    unused."""
+    unused, and `energy_penalty` must stay False (the primitive task's reward is the attempt's competence)."""
 
     episode_length: int = 1
     """Decisions (primitive periods, attempts) per episode. 1: every attempt starts from the rest posture, so
@@ -202,6 +232,9 @@ class WalkerPrimitivesConfig(WalkerConfig):
 
     def validate(self) -> "WalkerPrimitivesConfig":
         super().validate()
+        if self.energy_penalty:
+            raise ValueError(f"energy_penalty={self.energy_penalty!r}: walker_primitives has no energy penalty (its "
+                             "reward is the attempt's competence); valid: False (the joint-action walker takes True)")
         if not self.omega > 0:
             raise ValueError(f"omega must be > 0 rad/s, got {self.omega!r}")
         if self.period_substeps < 4:
@@ -287,6 +320,18 @@ class Walker(MjxTask):
         self._centre = jnp.asarray((lo + hi) / 2, jnp.float32)
         self._half = jnp.asarray((hi - lo) / 2, jnp.float32)
         self._init_data = mjx.put_data(m, rest_data(m), device=local_device())
+        if config.energy_penalty:  # declared per instance: with the field off the class's own declarations stand
+            self.episode_stats = EPISODE_STATS + ENERGY_STATS
+            self.step_metrics = STEP_METRICS + ENERGY_METRICS
+
+    # ------------------------------------------------------------------ declarations
+    def loop_inputs(self) -> dict:
+        """With `energy_penalty`: the curriculum's `penalty_coef` (0.0 until its onset) besides what the other
+        bases declare (nothing for `Walker`; `WalkerPrimitives` keeps `GoalTask`'s `goal_pending`)."""
+        out = super().loop_inputs()
+        if self.config.energy_penalty:
+            out["penalty_coef"] = jnp.float32(0.0)
+        return out
 
     # ------------------------------------------------------------------ brax Env interface
     @property
@@ -309,7 +354,10 @@ class Walker(MjxTask):
         u = jnp.clip(action, -1.0, 1.0)
         before = state.pipeline_state
         data = before.replace(ctrl=self._centre + self._half * u)
-        data = jax.lax.scan(lambda d, _: (mjx.step(self.mjx_model, d), None), data, None, length=cfg.substeps)[0]
+        if cfg.energy_penalty:
+            data, energy = self._simulate_with_energy(data)
+        else:
+            data = jax.lax.scan(lambda d, _: (mjx.step(self.mjx_model, d), None), data, None, length=cfg.substeps)[0]
         data = mjx.kinematics(self.mjx_model, data)  # positions after the last integration
         nonfinite = self.nonfinite(data)
 
@@ -318,6 +366,10 @@ class Walker(MjxTask):
         fallen = self._fallen(data) & ~nonfinite
         ctrl_cost = cfg.ctrl_cost_weight * jnp.sum(u * u)
         reward = cfg.forward_reward_weight * velocity + jnp.where(fallen, 0.0, cfg.healthy_reward) - ctrl_cost
+        if cfg.energy_penalty:
+            energy = jnp.where(nonfinite, 0.0, energy)
+            penalty = info[LOOP]["penalty_coef"] * energy
+            reward = reward - penalty
         reward = jnp.where(nonfinite, 0.0, reward)
 
         t, truncated = self.clock(info, nonfinite, ended=fallen)
@@ -329,9 +381,25 @@ class Walker(MjxTask):
             "forward_velocity": f32(velocity), "ctrl_cost": f32(ctrl_cost),
             "displacement": f32(jnp.linalg.norm(move)), "fallen": f32(fallen), "nonfinite": f32(nonfinite),
         })
+        if cfg.energy_penalty:
+            metrics.update({"energy": f32(energy), "penalty": f32(penalty)})
         obs = jnp.where(nonfinite, 0.0, self._obs(data, new_info))
         return state.replace(pipeline_state=data, obs=obs, reward=f32(reward), done=done, metrics=metrics,
                              info=new_info)
+
+    def _simulate_with_energy(self, data: mjx.Data):
+        """The decision's `substeps` physics steps (targets already in `ctrl`) and the actuators' energy over
+        them, Σ_k dt · Σ_j |τ_j · q̇_j| (J): `mjx.step` runs the forward pass at the step's start state before
+        integrating, so its `qfrc_actuator` (the servo torques in joint space, zero on the free joint) is the
+        torque applied over the step, paired with the velocity of that same state."""
+        dt = jnp.float32(self.config.dt)
+
+        def physics_step(d, _):
+            nxt = mjx.step(self.mjx_model, d)
+            return nxt, dt * jnp.sum(jnp.abs(nxt.qfrc_actuator * d.qvel))
+
+        data, work = jax.lax.scan(physics_step, data, None, length=self.config.substeps)
+        return data, jnp.sum(work)
 
     # ------------------------------------------------------------------ pieces shared with WalkerPrimitives
     def _initial_data(self, key: jax.Array) -> mjx.Data:
