@@ -28,7 +28,7 @@ import numpy as np
 
 from sra import checkpoint as ckpt
 from sra import ppo
-from sra.envs.base import LOOP, episode_stats_of
+from sra.envs.base import episode_stats_of
 
 ACTIONS = ("deterministic", "sample", "random", "zero")
 
@@ -173,8 +173,8 @@ def from_result(result, learner: int = 0) -> Agent:
 class Trajectory(NamedTuple):
     """What one env did over T decisions: the state *before* each decision (t = 0 is the reset state), what the env
     draws of it (`scene`, the env's `render_scene`), and the decision's reward, done and per-decision metrics.
-    Scene and metric entries read as attributes too: the reacher's `traj.active`, `traj.isi`, `traj.touched`.
-    `sra.render` draws it."""
+    Scene and metric entries read as attributes too: the reacher's `traj.active`, `traj.isi`, `traj.touched` (the
+    env's `flag_metrics` are booleans here). `sra.render` draws it."""
 
     qpos: Any                 # [T, nq] joint positions
     reward: Any               # [T] reward of the decision taken in this state
@@ -187,7 +187,7 @@ class Trajectory(NamedTuple):
             values = tuple.__getitem__(self, self._fields.index(part))
             if name in values:
                 value = values[name]
-                return value > 0 if name == "touched" else value
+                return value
         raise AttributeError(f"Trajectory has no field, scene entry or metric {name!r}")
 
     @property
@@ -204,11 +204,11 @@ _PLAYS: dict = {}
 
 
 def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actions: Optional[str] = None,
-         hyper=None, state=None, maturation: bool = False, compile_only: bool = False) -> Optional[Rollout]:
-    """Roll one env out for `num_steps` decisions through the training stack; see `rollout`. compile_only: compile
-    the rollout's program for these arguments' shapes (they may be `jax.ShapeDtypeStruct`s) and keep it for the
-    calls that follow, without running it (returns None)."""
-    from sra.curricula import joint_range, penalty_coefficients
+         hyper=None, state=None, curricula=(), compile_only: bool = False) -> Optional[Rollout]:
+    """Roll one env out for `num_steps` decisions through the training stack; see `rollout`. With `hyper` and the
+    learner's `state` (its TrainState), each of `curricula` (the trainer's) writes its inputs as they stood at the
+    end of training (`inputs_at`). compile_only: compile the rollout's program for these arguments' shapes (they may
+    be `jax.ShapeDtypeStruct`s) and keep it for the calls that follow, without running it (returns None)."""
     from sra.envs.wrappers import wrap_for_training
     from sra.loop import write_loop_inputs
 
@@ -221,9 +221,10 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
     if num_steps < 1:
         raise ValueError(f"num_steps must be >= 1, got {num_steps!r}")
     key = jax.random.PRNGKey(0) if key is None else key
-    cache = (id(env), id(nets), actions, num_steps, maturation, hyper is not None, state is not None)
+    curricula = tuple(curricula) if hyper is not None and state is not None else ()
+    cache = (id(env), id(nets), actions, num_steps, tuple(map(id, curricula)))
     if cache not in _PLAYS:
-        stack = wrap_for_training(env, 1, action_ranges=maturation)
+        stack = wrap_for_training(env, 1, action_ranges=any(getattr(c, "action_ranges", False) for c in curricula))
         act = _act(nets, actions, env.action_size)
         stats = [s for s in episode_stats_of(env)]
         metric_names = tuple(getattr(env, "step_metrics", ()))
@@ -231,14 +232,7 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
 
         def inputs(s, hyper, state):
             """The curricula's inputs as they stood at the end of the learner's training."""
-            written = []
-            loop = s.info.get(LOOP, {})
-            if hyper is not None and state is not None and "penalty_coef" in loop:
-                written.append({"penalty_coef": penalty_coefficients(
-                    loop["penalty_coef"], jnp.ones((1,), bool), state.learner_steps, state.episodes, hyper)})
-            if maturation and state is not None:
-                written.append({"joint_range": joint_range(state.curricula["goals"].maturation, hyper)[None]})
-            return write_loop_inputs(s, written)
+            return write_loop_inputs(s, [c.inputs_at(state.curricula[c.name], s, state, hyper) for c in curricula])
 
         def run(learner, hyper, state, key):
             k_reset, k_run = jax.random.split(key)
@@ -272,9 +266,10 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
             entry["compiled"] = None
     out = jax.device_get(entry["jit"](*args) if out is None else out)
     done = np.asarray(out["done"]) > 0
+    flags = set(getattr(env, "flag_metrics", ()))
     traj = Trajectory(np.asarray(out["qpos"]), np.asarray(out["reward"]), done,
                       {k: np.asarray(v) for k, v in out["scene"].items()},
-                      {k: np.asarray(v) for k, v in out["metrics"].items()})
+                      {k: np.asarray(v) > 0 if k in flags else np.asarray(v) for k, v in out["metrics"].items()})
     names = [st.name for st in episode_stats_of(env)]  # the env's declared order (device_get sorts dict keys)
     return Rollout(traj, {k: np.asarray(out["episode"][k])[done] for k in names})
 
@@ -317,7 +312,7 @@ def _rollout(agent, steps, key, episodes, actions, compile_only: bool):
             raise ValueError(f"actions={actions!r} needs an Agent (sra.load); a bare env plays 'random' or 'zero'")
         return play(env, key=key, num_steps=steps, actions=actions, compile_only=compile_only)
     return play(env, agent.nets, agent.learner, key=key, num_steps=steps, actions=actions, hyper=agent.hyper,
-                state=agent.state, maturation=bool(agent.config.maturation), compile_only=compile_only)
+                state=agent.state, curricula=agent.trainer.curricula, compile_only=compile_only)
 
 
 # ------------------------------------------------------------------------------------------------- sra-play

@@ -7,11 +7,16 @@ A curriculum is an object of pure functions (its state lives in `TrainState.curr
     before_step(state, plan, x, env_state, ctx, hyper) -> {loop input: [num_envs, ...]}   before every decision
     record(env_state)                               -> {name: [num_envs, ...]}  after every decision (into traj)
     after_rollout(state, traj, plan, ctx, hyper)    -> (state, {metric: scalar})         once per update
+    inputs_at(state, env_state, train_state, hyper) -> {loop input: [num_envs, ...]}   for a rollout after training
 
 `xs` (or None) is scanned over the rollout's decisions (`x` its row); `ctx` holds the learner's counters
 (`steps`, `episodes`: before the decision in `before_step`, after the rollout in `after_rollout`); what
 `before_step` returns is written into the env's `info["loop"]` (which `AutoReset` keeps), and `traj` holds, per
 decision, what `before_step` wrote (`traj["written"]`) and what `record` returned (`traj["record"]`).
+`inputs_at` is what a trained learner's rollout (sra.agent) writes before every decision: the curriculum's inputs
+as they stood at the end of training (`train_state`: the learner's `TrainState`, with its counters). A curriculum
+whose learners may be evaluated on fixed goals has `evaluator(act, wrap_env)` (see `GoalCurriculum`), and
+`action_ranges = True` where it writes the `joint_range` input the `ActionRange` wrapper applies.
 `curricula_for(config, env)` builds the ones that apply: `PenaltyOnset` where the env takes a `penalty_coef`,
 `GoalCurriculum` (goal sampler + optional maturational clock) where `config.goals` names a sampler.
 """
@@ -19,7 +24,7 @@ decision, what `before_step` wrote (`traj["written"]`) and what `record` returne
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Dict, NamedTuple, Tuple
+from typing import Any, Callable, Dict, NamedTuple, Optional, Tuple
 
 import jax
 import jax.numpy as jnp
@@ -28,6 +33,16 @@ import numpy as np
 from sra import goals as G
 from sra.config import Config, Hyper
 from sra.envs.base import ATTEMPT_METRICS, LOOP, loop_inputs_of
+
+
+def _fmt_steps(v) -> str:
+    from sra.learners import fmt_steps
+    return fmt_steps(v)
+
+
+def last_decision_step(config: Config) -> int:
+    """The learner step count at the run's last decision (before it)."""
+    return config.num_updates * config.buffer_size - config.num_envs
 
 
 def penalty_coefficients(current: jax.Array, starting: jax.Array, steps, episodes, hyper: Hyper) -> jax.Array:
@@ -56,6 +71,50 @@ class PenaltyOnset:
 
     name = "penalty"
     metrics = ("penalty_coef", "lesson")
+    fields = ("onset", "onset_gating", "min_lesson_length", "penalty")
+    """The `Hyper` fields it reads (where it does not apply to a run they change nothing)."""
+    columns = ("onset", "penalty")
+    """The fields every learner table (`Learners.table`, metrics.npz) holds, whether or not a run varies them."""
+    names = {"onset": lambda v: f"onset {_fmt_steps(v)}"}
+    """How a condition's name shows a field's value (else `field=value`)."""
+
+    @staticmethod
+    def applies(config: Config, env) -> bool:
+        return "penalty_coef" in loop_inputs_of(env)
+
+    @staticmethod
+    def effective(values: Dict[str, float], config: Config) -> Dict[str, Any]:
+        """What the program does with these values of `fields` under `config`'s budget: conditions with equal
+        effective values (and equal other traced values) run the same program."""
+        if values["penalty"] == 0:
+            return {"penalty": 0.0}
+        if values["onset"] > last_decision_step(config):
+            return {"onset": "never"}
+        # The penalty starts at the first decision whose learner step reaches the onset.
+        return dict(values, onset=math.ceil(values["onset"] / config.num_envs))
+
+    @staticmethod
+    def why_inactive(config: Config) -> str:
+        return f"env {config.env!r} has no movement-penalty curriculum, so onset and penalty change nothing"
+
+    @staticmethod
+    def why_same(raw: Dict[str, list], config: Config) -> Optional[str]:
+        """Why conditions whose `fields` take the values `raw` ({field: sorted distinct values}) coincide."""
+        last = last_decision_step(config)
+        onsets = ", ".join(_fmt_steps(v) for v in raw["onset"])
+        if raw["penalty"] == [0.0]:
+            return "their penalty is 0, so the onset changes nothing"
+        if min(raw["onset"]) > last:
+            return (f"onsets {onsets} fall after the run's last decision (learner step {last:,}), so the penalty "
+                    f"never starts; a budget of more than {max(raw['onset']):,.0f} learner steps (--steps) "
+                    "separates them")
+        if len(raw["onset"]) > 1:
+            return (f"onsets {onsets} start the penalty at the same decision (the step count grows by "
+                    f"{config.num_envs} envs per decision)")
+        return None
+
+    def __init__(self, config: Config = None, env=None, num_envs: int = 0, after_reset: Callable = None):
+        pass
 
     def init(self, hyper: Hyper, key, env_state):
         return None, key, env_state
@@ -70,6 +129,12 @@ class PenaltyOnset:
 
     def record(self, env_state) -> Dict[str, jax.Array]:
         return {}
+
+    def inputs_at(self, state, env_state, train_state, hyper: Hyper) -> Dict[str, jax.Array]:
+        # Every env at an episode start, so the gated lesson is read as a new episode would read it.
+        current = env_state.info[LOOP]["penalty_coef"]
+        return {"penalty_coef": penalty_coefficients(current, jnp.ones(current.shape, bool), train_state.learner_steps,
+                                                     train_state.episodes, hyper)}
 
     def after_rollout(self, state, traj, plan, ctx, hyper: Hyper):
         # With the ML-Agents gating the lesson is per env: the share whose last decision carried the penalty.
@@ -119,9 +184,29 @@ class GoalCurriculum:
     clock still runs."""
 
     name = "goals"
+    columns = ()
+    names = {}
+    fields = ("goal_sampler", "goal_p_mode1", "goal_p_mode2", "goal_p_mode3", "goal_sigma", "maturation",
+              "mat_psi0", "mat_lam", "mat_maxinc", "mat_rate_proximal", "mat_rate_distal", "mat_r_min")
     metrics = ("goal_reachable_frac", "attempt_reachable_frac", "competence", "attempts", "attempts_dropped",
                "goal_leaves", "goal_splits", "goal_capacity_hits", "goal_points")
     maturation_metrics = ("psi", "competence_progress", "range_proximal", "range_distal")
+
+    @staticmethod
+    def applies(config: Config, env) -> bool:
+        return config.goals != "none"
+
+    @staticmethod
+    def effective(values: Dict[str, float], config: Config) -> Dict[str, Any]:
+        return dict(values)
+
+    @staticmethod
+    def why_inactive(config: Config) -> str:
+        return "the run has no goal sampler (goals='none'), so the goal and maturation fields change nothing"
+
+    @staticmethod
+    def why_same(raw: Dict[str, list], config: Config) -> Optional[str]:
+        return None
 
     def __init__(self, config: Config, env, num_envs: int, after_reset: Callable):
         if not getattr(env, "goal_conditioned", False):
@@ -194,6 +279,17 @@ class GoalCurriculum:
     def record(self, env_state) -> Dict[str, jax.Array]:
         return {k: env_state.metrics[k] for k in ATTEMPT_METRICS}
 
+    @property
+    def action_ranges(self) -> bool:
+        return bool(self.maturation)
+
+    def inputs_at(self, state: GoalState, env_state, train_state, hyper: Hyper) -> Dict[str, jax.Array]:
+        """The body at that age (McSAGG: the clock's joint ranges); the goals are the rollout's own."""
+        if not self.maturation:
+            return {}
+        n = env_state.info[LOOP]["joint_range"].shape[0]
+        return {"joint_range": jnp.broadcast_to(joint_range(state.maturation, hyper), (n, 2))}
+
     def after_rollout(self, state: GoalState, traj, plan, ctx, hyper: Hyper):
         att = traj["record"]
         dim, capacity = self.env.goal_dim, self.capacity
@@ -260,14 +356,23 @@ class GoalCurriculum:
         return evaluate
 
 
+CURRICULA: list = []
+"""The registered curriculum classes, in the order the loop runs them (`register_curriculum`)."""
+
+
+def register_curriculum(cls) -> None:
+    """Add a curriculum class: `name`, `metrics`, `fields` (the `Hyper` fields it reads), `columns` (those the
+    learner table always records), `names` ({field: value -> text} for condition names), the static
+    `applies(config, env)`, `effective(values, config)`, `why_inactive(config)`, `why_same(raw, config)`, a
+    constructor `cls(config, env, num_envs, after_reset)` and the instance functions of the module docstring."""
+    if any(c.name == cls.name for c in CURRICULA):
+        raise ValueError(f"a curriculum named {cls.name!r} is registered already")
+    CURRICULA.append(cls)
+
+
 def curricula_for(config: Config, env, num_envs: int, after_reset: Callable) -> Tuple:
     """The curricula that apply to `env` under `config`, in the order the loop runs them."""
-    out = []
-    if "penalty_coef" in loop_inputs_of(env):
-        out.append(PenaltyOnset())
-    if config.goals != "none":
-        out.append(GoalCurriculum(config, env, num_envs, after_reset))
-    return tuple(out)
+    return tuple(cls(config, env, num_envs, after_reset) for cls in CURRICULA if cls.applies(config, env))
 
 
 def check_hyper(config: Config, hyper: Hyper, env) -> None:
@@ -296,3 +401,7 @@ def check_hyper(config: Config, hyper: Hyper, env) -> None:
         G.MaturationParams(rates=np.stack([a(h.mat_rate_proximal), a(h.mat_rate_distal)], -1), r_min=a(h.mat_r_min),
                            psi0=a(h.mat_psi0), lam=a(h.mat_lam), maxinc=a(h.mat_maxinc))
 
+
+
+register_curriculum(PenaltyOnset)
+register_curriculum(GoalCurriculum)

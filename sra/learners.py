@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import math
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import jax
@@ -15,6 +14,10 @@ import numpy as np
 
 from sra.config import HYPER_ALIASES, Config, Hyper, scalar_fields
 from sra.loop import cached_trainer
+
+
+LEARNER_COLUMNS = ("entropy_coef",)
+"""The learner's traced fields `Learners.table` always holds (beside each curriculum's `columns`)."""
 
 
 @dataclasses.dataclass
@@ -34,10 +37,11 @@ class Learners:
         return jax.vmap(jax.random.PRNGKey)(jnp.asarray(self.seed, jnp.uint32))
 
     def table(self) -> Dict[str, np.ndarray]:
+        from sra.curricula import CURRICULA
         h = jax.device_get(self.hyper)
-        out = {"condition": self.condition.astype(np.int32), "seed": self.seed.astype(np.int32),
-               "onset": np.asarray(h.onset, np.float64), "entropy_coef": np.asarray(h.entropy_coef, np.float64),
-               "penalty": np.asarray(h.penalty, np.float64)}
+        out = {"condition": self.condition.astype(np.int32), "seed": self.seed.astype(np.int32)}
+        for name in sum((tuple(c.columns) for c in CURRICULA), LEARNER_COLUMNS):
+            out[name] = np.asarray(getattr(h, name), np.float64)
         out.update({f"env_{k}": np.broadcast_to(np.asarray(v, np.float64), (self.size,)).copy()
                     for k, v in h.env.items()})
         return out
@@ -71,10 +75,12 @@ def fmt_steps(x: float) -> str:
 
 
 def condition_name(values: Dict[str, Any]) -> str:
+    from sra.curricula import CURRICULA
+    named = {k: f for c in CURRICULA for k, f in getattr(c, "names", {}).items()}
     parts = []
     for k, v in values.items():
-        if k == "onset":
-            parts.append(f"onset {fmt_steps(v)}")
+        if k in named:
+            parts.append(named[k](v))
         elif k == "entropy_coef":
             parts.append(f"β={v:g}")
         elif k == "env" and isinstance(v, dict):
@@ -198,22 +204,20 @@ def _condition_env(config: Optional[Config], condition: Dict[str, Any]) -> Dict[
 
 
 # ------------------------------------------------------------------------------------- coinciding conditions
-_ONSET_FIELDS = ("onset", "onset_gating", "min_lesson_length")
-
-
 def coinciding_conditions(config: Config, learners: Learners) -> List[List[str]]:
     """Groups (of two or more condition names, in table order) whose learners run the same program under this
-    budget, so that a difference between them can only be seed noise: e.g. onsets that fall after the run's
-    last decision (the movement penalty never starts), onsets that start it at the same decision, any onset
-    with penalty 0, onset or penalty in an env without the penalty curriculum. Conditions differing in any other
-    traced value are never grouped. `describe_coincidences` says why; `run` records the groups in config.json
+    budget, so that a difference between them can only be seed noise. Each curriculum says what its traced fields
+    do under the budget (`effective`: e.g. onsets that fall after the run's last decision, so the movement penalty
+    never starts; onsets that start it at the same decision; any onset with penalty 0), and the fields of a
+    curriculum that does not apply to the run change nothing. Conditions differing in any other traced value are
+    never grouped. `describe_coincidences` says why; `run` records the groups in config.json
     (`coinciding_conditions`)."""
-    return [names for names, _ in _coincidences(config, learners)]
+    return [names for names, _ in coincidences(config, learners)]
 
 
 def describe_coincidences(config: Config, learners: Learners) -> str:
     """'' when no conditions coincide, else a warning naming each group and why (printed at a run's start)."""
-    found = _coincidences(config, learners)
+    found = coincidences(config, learners)
     if not found:
         return ""
     n = sum(len(names) for names, _ in found)
@@ -224,10 +228,11 @@ def describe_coincidences(config: Config, learners: Learners) -> str:
     return "\n".join(lines)
 
 
-def _coincidences(config: Config, learners: Learners) -> List[Tuple[List[str], str]]:
+def coincidences(config: Config, learners: Learners) -> List[Tuple[List[str], str]]:
+    """[(condition names, why)] of `coinciding_conditions`."""
+    from sra.curricula import CURRICULA
     h = jax.device_get(learners.hyper)
-    has_penalty = any(c.name == "penalty" for c in cached_trainer(config).curricula)
-    last = config.num_updates * config.buffer_size - config.num_envs  # learner step of the run's last decision
+    active = {c.name for c in cached_trainer(config).curricula}
     groups: Dict[tuple, List[int]] = {}
     for ci in range(len(learners.conditions)):
         rows = np.flatnonzero(learners.condition == ci)
@@ -236,37 +241,23 @@ def _coincidences(config: Config, learners: Learners) -> List[Tuple[List[str], s
         i = int(rows[0])
         values = {k: float(np.asarray(getattr(h, k))[i]) for k in scalar_fields()}
         values.update({ENV_AXIS + k: float(np.asarray(v)[i]) for k, v in h.env.items()})
-        if not has_penalty:
-            for k in _ONSET_FIELDS + ("penalty",):
-                values.pop(k)
-        elif values["penalty"] == 0:
-            for k in _ONSET_FIELDS:
-                values.pop(k)
-        elif values["onset"] > last:
-            for k in _ONSET_FIELDS + ("penalty",):
-                values.pop(k)
-            values["onset"] = "never"
-        else:  # the penalty starts at the first decision whose learner step reaches the onset
-            values["onset"] = math.ceil(values["onset"] / config.num_envs)
+        for cls in CURRICULA:
+            own = {k: values.pop(k) for k in cls.fields}
+            if cls.name in active:
+                values.update({f"{cls.name}:{k}": v for k, v in cls.effective(own, config).items()})
         groups.setdefault(tuple(sorted(values.items(), key=lambda kv: kv[0])), []).append(ci)
     out = []
     for members in (m for m in groups.values() if len(m) > 1):
         names = [str(learners.conditions[c]["name"]) for c in members]
         rows = [int(np.flatnonzero(learners.condition == c)[0]) for c in members]
-        raw = {k: sorted({float(np.asarray(getattr(h, k))[r]) for r in rows}) for k in ("onset", "penalty")}
-        onsets = ", ".join(fmt_steps(v) for v in raw["onset"])
-        if not has_penalty:
-            why = f"env {config.env!r} has no movement-penalty curriculum, so onset and penalty change nothing"
-        elif raw["penalty"] == [0.0]:
-            why = "their penalty is 0, so the onset changes nothing"
-        elif min(raw["onset"]) > last:
-            why = (f"onsets {onsets} fall after the run's last decision (learner step {last:,}), so the penalty "
-                   f"never starts; a budget of more than {max(raw['onset']):,.0f} learner steps (--steps) separates "
-                   "them")
-        elif len(raw["onset"]) > 1:
-            why = (f"onsets {onsets} start the penalty at the same decision (the step count grows by "
-                   f"{config.num_envs} envs per decision)")
-        else:
-            why = "identical traced values"
-        out.append((names, why))
+        why = None
+        for cls in CURRICULA:
+            raw = {k: sorted({float(np.asarray(getattr(h, k))[r]) for r in rows}) for k in cls.fields}
+            if cls.name not in active and any(len(v) > 1 for v in raw.values()):
+                why = cls.why_inactive(config)
+            elif cls.name in active:
+                why = cls.why_same(raw, config)
+            if why:
+                break
+        out.append((names, why or "identical traced values"))
     return out

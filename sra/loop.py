@@ -93,8 +93,10 @@ def make_env(config: Config):
 def make_train(config: Config) -> Trainer:
     config = config.validate()
     env = make_env(config)
-    batched = wrap_for_training(env, config.num_envs, action_ranges=config.maturation)
-    curricula = curricula_for(config, env, config.num_envs, batched.after_reset)
+    # The curricula come first: whether the stack applies joint ranges is theirs to say (McSAGG's clock).
+    curricula = curricula_for(config, env, config.num_envs, lambda s: batched.after_reset(s))
+    batched = wrap_for_training(env, config.num_envs,
+                                action_ranges=any(getattr(c, "action_ranges", False) for c in curricula))
     nets = ppo.make_networks(config, env.action_size)
     num_envs, horizon = config.num_envs, config.rollout_length
     episode_length = getattr(env, "fixed_episode_length", None) if config.scheduled_resets else None
@@ -181,16 +183,18 @@ def make_train(config: Config) -> Trainer:
 
 
 def _goal_evaluation(config: Config, env, nets: ppo.Networks, curricula) -> Optional[Callable]:
-    """With a goal curriculum: evaluate(state, hyper, goals) with the deterministic policy (else None)."""
-    goal = next((c for c in curricula if c.name == "goals"), None)
+    """With a curriculum that evaluates on fixed goals (one with an `evaluator`): evaluate(state, hyper, goals) with
+    the deterministic policy (else None)."""
+    goal = next((c for c in curricula if hasattr(c, "evaluator")), None)
     if goal is None:
         return None
 
     def act(learner, obs):
         return ppo.deterministic_action(nets, learner.params, ppo.normalize(nets, learner, obs))
 
-    evaluate = goal.evaluator(act, lambda n: Batched(ActionRange(env) if config.maturation else env, n))
-    return lambda state, hyper, goals: evaluate(state.learner, state.curricula["goals"], hyper, goals)
+    ranged = getattr(goal, "action_ranges", False)
+    evaluate = goal.evaluator(act, lambda n: Batched(ActionRange(env) if ranged else env, n))
+    return lambda state, hyper, goals: evaluate(state.learner, state.curricula[goal.name], hyper, goals)
 
 
 def _init_curricula(curricula, hyper: Hyper, key, env_state: State):

@@ -38,7 +38,7 @@ from sra import checkpoint as ckpt
 from sra import distributed
 from sra.config import Config
 # The learner table and the compiled programs live in their own modules; their public names are sweep's API too.
-from sra.learners import (Learners, _coincidences, coinciding_conditions, condition_name,  # noqa: F401
+from sra.learners import (Learners, coincidences, coinciding_conditions, condition_name,  # noqa: F401
                           describe_coincidences, env_defaults, from_conditions, grid)
 from sra.loop import check_hyper
 from sra.programs import Programs, compile_programs, pad  # noqa: F401
@@ -81,7 +81,7 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
     """
     config = config.validate()
     check_hyper(config, learners.hyper)
-    coinciding = _coincidences(config, learners) if len(learners.conditions) > 1 else []
+    coinciding = coincidences(config, learners) if len(learners.conditions) > 1 else []
     if coinciding and distributed.is_main():  # said at the start: which conditions are one program, and why
         print(describe_coincidences(config, learners), flush=True)
     if summary_freq is None:

@@ -114,6 +114,9 @@ class MjxTask(Env):
     step_metrics: Tuple[str, ...] = ()
     """Per-decision signals `step` puts in `State.metrics`; `reset` puts them there too (zeros, except what describes
     the episode's start, e.g. a goal task's `goal`), since `lax.scan` needs the same structure from both."""
+    flag_metrics: Tuple[str, ...] = ()
+    """Those of `step_metrics` that are 0/1 flags (e.g. `touched`): a rollout's trajectory (sra.agent) holds them as
+    booleans."""
     traced_params: Tuple[str, ...] = ()
     goal_conditioned = False
     carry_over = None

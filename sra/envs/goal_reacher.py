@@ -112,6 +112,7 @@ class GoalReacher(Arm, GoalTask):
 
     episode_stats = EPISODE_STATS
     step_metrics = STEP_METRICS
+    flag_metrics = ("touched",)
 
     def __init__(self, config: GoalReacherConfig = GoalReacherConfig()):
         config = config.validate()

@@ -91,6 +91,7 @@ class PointMass(GoalTask):
     """A point mass reaching goals in the plane (brax `Env` interface, MJX physics)."""
 
     step_metrics = STEP_METRICS
+    flag_metrics = ("touched",)
     episode_stats = (EpisodeStat("touches", "touched", label="goals touched per episode", headline=True),
                      EpisodeStat("distance_to_goal", "dist", per="length", label="mean distance to the goal"))
     action_joints = (0, 1)

@@ -412,6 +412,7 @@ class SequentialReacher(Arm, MjxTask):
 
     episode_stats = EPISODE_STATS
     step_metrics = STEP_METRICS
+    flag_metrics = ("touched",)
     traced_params = TRACED_PARAMS
 
     def __init__(self, config: ReacherConfig = ReacherConfig()):

@@ -441,6 +441,7 @@ class WalkerPrimitives(Walker, GoalTask):
 
     episode_stats = PRIMITIVE_STATS
     step_metrics = PRIMITIVE_METRICS
+    flag_metrics = ("touched",)
     action_joints = (0, 1) * 12
     """Each primitive parameter (offset, amplitude, phase) belongs to its joint's group (0 hips, 1 knees): under
     the maturational clock a group's command range r clips all three to ±r. For offsets and amplitudes that
