@@ -1,11 +1,11 @@
 #!/bin/bash
 # Issue 22's GPU work, in device-tool calls of <= 10 min, the most valuable stage first. Each call runs the next
 # stage not yet marked done in runs/issue22.done (a warm machine keeps runs/; a fresh one starts again at stage 1,
-# so bring back what came back before: its tarballs are complete results on their own).
-#   1 target   the goal-conditioned arm, oracle goals (uniform within reach), brax learner (tanh actions,
+# so bring back what came back before: its tarballs are complete results on their own; scripts/gpu_sweep_stage.sh).
+#   1 target   (only with TARGET=1: it holds on the CPU already, results/goal_reacher_diagnosis) the goal-conditioned arm, oracle goals (uniform within reach), brax learner (tanh actions,
 #              20 envs x 256-decision rollouts), 10 seeds x 6.1M steps, held-out success on 64 goals every 256K
 #              steps (scripts/goal_diagnosis.py)                                  -> $OUT/target.tgz
-#   2 sagg     sweeps/sagg_reacher: 6 conditions x 10 seeds x 5M steps, one program  -> $OUT/sagg_reacher.tgz
+#   2 sagg     sweeps/sagg_reacher: 7 conditions x 10 seeds x 5M steps, one program  -> $OUT/sagg_reacher.tgz
 #   3 walker   sweeps/sagg_walker: 4 conditions x 10 seeds x 2M attempts             -> $OUT/sagg_walker.tgz
 # A stage that runs out of time is stopped by SIGTERM (train.py checkpoints; the next call on the same warm machine
 # resumes it with --resume); the diagnosis run of stage 1 has no resume and is sized to fit one call.
@@ -22,10 +22,12 @@ touch runs/issue22.done
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/gpu.txt 2>&1
 (while true; do nvidia-smi --query-gpu=memory.used --format=csv,noheader >> $OUT/mem.txt 2>/dev/null; sleep 20; done) &
 MON=$!
-left() { echo $((T0 + BUDGET - $(date +%s) - 45)); }
 SEEDS=${SEEDS:-10}
+DONE_FILE=issue22.done
+source scripts/gpu_sweep_stage.sh
 
-if ! grep -q target runs/issue22.done; then
+# The target holds on the CPU already (results/goal_reacher_diagnosis, target_cpu10): its GPU repeat only with TARGET=1.
+if [ -n "$TARGET" ] && ! grep -q target runs/issue22.done; then
   echo "== $(date +%T) stage 1: target" | tee -a $OUT/log.txt
   rm -rf runs/diag
   timeout -s TERM $(left) python scripts/goal_diagnosis.py --out runs/diag --row target_gpu --env goal_reacher \
@@ -34,25 +36,7 @@ if ! grep -q target runs/issue22.done; then
     && echo target >> runs/issue22.done
   [ -f runs/diag/rows.jsonl ] && tar czf $OUT/target.tgz -C runs diag
 fi
-for stage in sagg_reacher sagg_walker; do
-  grep -q $stage runs/issue22.done && continue
-  [ $(left) -lt 120 ] && break
-  DIR=runs/$stage
-  if ls $DIR/checkpoints 2>/dev/null | grep -q '^[0-9]'; then ARGS="--resume $DIR"
-  else
-    rm -rf $DIR
-    EXTRA=""; [ $stage = sagg_walker ] && EXTRA="--updates-per-chunk 5"
-    ARGS="--sweep $stage --seeds $SEEDS --out $DIR $EXTRA ${STAGE_ARGS}"
-  fi
-  echo "== $(date +%T) $stage: python train.py $ARGS (SIGTERM in $(left)s)" | tee -a $OUT/log.txt
-  timeout -s TERM -k 40 $(left) python train.py $ARGS --no-progress --checkpoint-every 1024000 2>&1 \
-    | grep -v -e "Failed to import warp" -e "Failed to import mujoco_warp" > runs/$stage.log
-  tail -n 40 runs/$stage.log >> $OUT/log.txt
-  grep -q "^done:" runs/$stage.log && [ -f $DIR/REPORT.md ] && echo $stage >> runs/issue22.done
-  cp runs/$stage.log $DIR/train.log 2>/dev/null
-  [ -f $DIR/metrics.npz ] && tar czf $OUT/$stage.tgz --exclude checkpoints -C runs $stage
-  grep -q $stage runs/issue22.done || break
-done
+run_stage sagg_reacher --seeds $SEEDS ${STAGE_ARGS} && run_stage sagg_walker --seeds $SEEDS --updates-per-chunk 5 ${STAGE_ARGS}
 kill $MON 2>/dev/null
 ls -la $OUT >> $OUT/log.txt
 echo "== done at +$(( $(date +%s) - T0 ))s; stages done: $(tr '\n' ' ' < runs/issue22.done)" | tee -a $OUT/log.txt

@@ -1,14 +1,14 @@
-"""SAGG-RIAC, R-IAC and McSAGG against uniform goals, the oracle and fixed targets on the goal-conditioned arm
-(Baranes & Oudeyer 2013), one batched program.
+"""SAGG-RIAC, R-IAC, McSAGG and ALP-GMM against uniform goals, the oracle and fixed targets on the goal-conditioned
+arm (Baranes & Oudeyer 2013; Portelas et al. 2019), one batched program.
 
-Six conditions × seeds: the sampler is a traced choice (`Config.goals='switch'` over `SAMPLERS`; each learner's
+Seven conditions × seeds: the sampler is a traced choice (`Config.goals='switch'` over `SAMPLERS`; each learner's
 `Hyper.goal_sampler` picks SAGG-RIAC, uniform over the whole goal box, the sequential task's four fixed targets,
-R-IAC's region rule, or the oracle — uniform over the box's reachable part; under vmap every learner pays for all
-five samplers, which costs little next to the physics) and the maturational clock runs for everyone with
+R-IAC's region rule, the oracle — uniform over the box's reachable part — or ALP-GMM; under vmap every learner
+pays for all six samplers, which costs little next to the physics) and the maturational clock runs for everyone with
 `Hyper.maturation` = 1 only for McSAGG, so the whole study compiles once. The learner is the one that learns to
 reach (brax's conventions, tanh actions, 256-decision rollouts; results/goal_reacher_diagnosis).
 
-    python train.py --sweep sagg_reacher                       # 6 conditions x 10 seeds, 5M steps each (GPU)
+    python train.py --sweep sagg_reacher                       # 7 conditions x 10 seeds, 5M steps each (GPU)
     python train.py --sweep sagg_reacher --seeds 1 --steps 512 --preset tiny --env-set episode_length=8   # smoke
 
 Besides the per-update metrics, after every chunk `on_chunk` (a) evaluates the deterministic policy on 64 fixed
@@ -43,7 +43,7 @@ import numpy as np
 from sra.analysis import goals as GA
 
 NUM_TEST_GOALS = 64
-SAMPLERS = ("sagg", "uniform", "fixed", "riac", "reachable")
+SAMPLERS = ("sagg", "uniform", "fixed", "riac", "reachable", "alpgmm")
 """`Config.switch_samplers` of the study; `Hyper.goal_sampler` indexes it."""
 CONDITIONS = (
     {"name": "SAGG-RIAC", "goal_sampler": 0.0, "maturation": 0.0},
@@ -52,10 +52,12 @@ CONDITIONS = (
     {"name": "uniform", "goal_sampler": 1.0, "maturation": 0.0},
     {"name": "oracle", "goal_sampler": 4.0, "maturation": 0.0},
     {"name": "fixed targets", "goal_sampler": 2.0, "maturation": 0.0},
+    {"name": "ALP-GMM", "goal_sampler": 5.0, "maturation": 0.0},
 )
 """SAGG-RIAC, R-IAC (its region rule: every node selectable, fed the same competences), McSAGG, uniform goals over
 the whole box, uniform goals over its reachable part (the oracle: what a perfect curriculum of where to aim could
-at most add), and the sequential task's four fixed targets."""
+at most add), the sequential task's four fixed targets, and ALP-GMM (Portelas et al. 2019: a Gaussian mixture
+over (goal, absolute learning progress), `sra.goals.alpgmm`; runs made before it was added have six conditions)."""
 CLAIMS = (
     ("(a) SAGG-RIAC samples more goals within reach than uniform goals", "SAGG-RIAC", "uniform",
      "goal_reachable_frac", True),
@@ -66,6 +68,8 @@ CLAIMS = (
     ("(c) McSAGG reaches more held-out goals than SAGG-RIAC", "McSAGG", "SAGG-RIAC", "eval_success", True),
     ("(d) SAGG-RIAC reaches more held-out goals than the fixed targets", "SAGG-RIAC", "fixed targets",
      "eval_success", True),
+    ("(e) ALP-GMM reaches more held-out goals than uniform goals", "ALP-GMM", "uniform", "eval_success", True),
+    ("(e') ALP-GMM reaches more held-out goals than SAGG-RIAC", "ALP-GMM", "SAGG-RIAC", "eval_success", True),
 )
 
 
@@ -169,7 +173,7 @@ from sra.study import Study, register  # noqa: E402  (after the functions the re
 
 STUDY = register(Study(
     name="sagg_reacher",
-    description="SAGG-RIAC, R-IAC, McSAGG vs uniform goals, the oracle (uniform within reach) and fixed targets on "
+    description="SAGG-RIAC, R-IAC, McSAGG, ALP-GMM vs uniform goals, the oracle (uniform within reach) and fixed targets on "
                 "the goal-conditioned arm, x seeds",
     # The learner that learns to reach (results/goal_reacher_diagnosis): brax's conventions (tanh actions), 20 envs x
     # 256-decision rollouts; 5M steps: at 3M its held-out success is 0.59-0.84 and still rising.

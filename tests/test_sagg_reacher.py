@@ -1,7 +1,7 @@
-"""The SAGG study on the goal-conditioned arm end to end (smoke size): six conditions in one program, held-out
+"""The SAGG study on the goal-conditioned arm end to end (smoke size): seven conditions in one program, held-out
 success saved per learner and evaluation, the oracle's goals all reachable, the report's learner-level claims.
 
-Compiles one tiny program (6 learners) and its evaluation."""
+Compiles one tiny program (7 learners) and its evaluation."""
 
 import re
 
@@ -23,7 +23,7 @@ def run(tmp_path_factory):
     return out, metrics
 
 
-def test_six_conditions_in_one_program_with_held_out_success(run):
+def test_every_condition_in_one_program_with_held_out_success(run):
     out, m = run
     names = [c["name"] for c in sagg_reacher.CONDITIONS]
     assert m["condition"].tolist() == list(range(len(names)))
