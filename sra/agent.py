@@ -19,8 +19,7 @@ import argparse
 import dataclasses
 import os
 import sys
-import threading
-from typing import Any, Callable, Dict, NamedTuple, Optional
+from typing import Any, Dict, NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
@@ -90,34 +89,9 @@ def _act(nets, mode: str, action_size: Optional[int] = None):
     return act
 
 
-class _Job(threading.Thread):
-    """`fn(*args)` in a daemon thread; `join()` re-raises what it raised."""
-
-    def __init__(self, fn: Callable, *args):
-        super().__init__(daemon=True)
-        self.fn, self.args, self.error = fn, args, None
-        self.start()
-
-    def run(self):
-        try:
-            self.fn(*self.args)
-        except BaseException as e:  # noqa: BLE001  (handed to the joining thread)
-            self.error = e
-
-    def join(self, timeout=None):
-        super().join(timeout)
-        if self.error is not None:
-            raise self.error
-
-
-def load(run_dir: str, learner: int = 0, checkpoint: Optional[int] = None, *,
-         while_restoring: Optional[Callable[[Agent], Any]] = None) -> Agent:
+def load(run_dir: str, learner: int = 0, checkpoint: Optional[int] = None) -> Agent:
     """Learner `learner` (a row of the run's learner table; negative counts from the end) of the run in
-    `run_dir`, from its newest checkpoint (or `checkpoint`, an update number).
-
-    `while_restoring(agent)`, if given, runs in a thread while the checkpoint is read, with an `Agent` whose state
-    holds only shapes (`jax.ShapeDtypeStruct`): enough to compile a program for it (sra-play compiles its rollout
-    there, `compile_rollout`). `load` returns once both are done; an exception in it is re-raised."""
+    `run_dir`, from its newest checkpoint (or `checkpoint`, an update number)."""
     from sra.config import Config
     from sra.learners import Learners
     from sra.loop import cached_trainer
@@ -142,16 +116,9 @@ def load(run_dir: str, learner: int = 0, checkpoint: Optional[int] = None, *,
         hyper = pad(learners.hyper, programs.padded)
         keys = pad(learners.keys(), programs.padded)
         abstract = jax.eval_shape(jax.vmap(cached_trainer(config).init), hyper, keys)
-        job = None
-        if while_restoring is not None:
-            shapes = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), abstract)
-            job = _Job(while_restoring, Agent(config, cached_trainer(config), learners, index, shapes, run_dir,
-                                              int(step)))
         state = saver.restore(abstract, step)
     finally:
         saver.close()
-    if job is not None:
-        job.join()
     # One learner's row, sliced on the host: indexing each device array would compile a gather per leaf shape
     # (about 1.3 s of a 3-episode sra-play on a 2-core CPU).
     one = jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[index]), state)
@@ -204,11 +171,10 @@ _PLAYS: dict = {}
 
 
 def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actions: Optional[str] = None,
-         hyper=None, state=None, curricula=(), compile_only: bool = False) -> Optional[Rollout]:
+         hyper=None, state=None, curricula=()) -> Rollout:
     """Roll one env out for `num_steps` decisions through the training stack; see `rollout`. With `hyper` and the
     learner's `state` (its TrainState), each of `curricula` (the trainer's) writes its inputs as they stood at the
-    end of training (`inputs_at`). compile_only: compile the rollout's program for these arguments' shapes (they may
-    be `jax.ShapeDtypeStruct`s) and keep it for the calls that follow, without running it (returns None)."""
+    end of training (`inputs_at`)."""
     from sra.envs.wrappers import wrap_for_training
     from sra.loop import write_loop_inputs
 
@@ -253,18 +219,8 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
             _, out = jax.lax.scan(step, s, jax.random.split(k_run, num_steps))
             return out
 
-        _PLAYS[cache] = {"env": env, "nets": nets, "jit": jax.jit(run), "compiled": None}
-    entry, args = _PLAYS[cache], (learner, hyper, state, key)
-    if compile_only:
-        entry["compiled"] = entry["jit"].lower(*jax.tree.map(_shape_of, args)).compile()
-        return None
-    out = None
-    if entry["compiled"] is not None:
-        try:
-            out = entry["compiled"](*args)
-        except TypeError:  # the arguments' types differ from the compiled ones: jit compiles for them
-            entry["compiled"] = None
-    out = jax.device_get(entry["jit"](*args) if out is None else out)
+        _PLAYS[cache] = (env, nets, jax.jit(run))
+    out = jax.device_get(_PLAYS[cache][2](learner, hyper, state, key))
     done = np.asarray(out["done"]) > 0
     flags = set(getattr(env, "flag_metrics", ()))
     traj = Trajectory(np.asarray(out["qpos"]), np.asarray(out["reward"]), done,
@@ -272,12 +228,6 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
                       {k: np.asarray(v) > 0 if k in flags else np.asarray(v) for k, v in out["metrics"].items()})
     names = [st.name for st in episode_stats_of(env)]  # the env's declared order (device_get sorts dict keys)
     return Rollout(traj, {k: np.asarray(out["episode"][k])[done] for k in names})
-
-
-def _shape_of(x) -> jax.ShapeDtypeStruct:
-    """The shape and canonical dtype of an argument as jit sees it (never weakly typed: restored arrays are not)."""
-    dtype = x.dtype if hasattr(x, "dtype") else np.result_type(x)
-    return jax.ShapeDtypeStruct(np.shape(x), jax.dtypes.canonicalize_dtype(dtype))
 
 
 def rollout(agent, steps: Optional[int] = None, key: Optional[jax.Array] = None, *, episodes: Optional[int] = None,
@@ -288,18 +238,6 @@ def rollout(agent, steps: Optional[int] = None, key: Optional[jax.Array] = None,
     actions: 'deterministic' (the policy's mean), 'sample' (the stochastic policy), 'random' (uniform in [-1, 1]) or
     'zero'. Returns the `Trajectory` (what `sra.render.frames` draws) and the statistics of every episode that
     finished, per statistic the env declares (`return`, `length`, the reacher's `touches`, ...)."""
-    return _rollout(agent, steps, key, episodes, actions, compile_only=False)
-
-
-def compile_rollout(agent, steps: Optional[int] = None, *, episodes: Optional[int] = None,
-                    actions: str = "deterministic") -> None:
-    """Compile the program `rollout(agent, steps, episodes=..., actions=...)` runs, without running it; the
-    agent's state may hold only shapes (`load(..., while_restoring=compile_rollout)` compiles it while the
-    checkpoint is read)."""
-    _rollout(agent, steps, jax.random.PRNGKey(0), episodes, actions, compile_only=True)
-
-
-def _rollout(agent, steps, key, episodes, actions, compile_only: bool):
     env = agent.env if isinstance(agent, Agent) else agent
     if steps is None:
         length = getattr(env, "fixed_episode_length", None) or getattr(getattr(env, "config", None),
@@ -310,9 +248,9 @@ def _rollout(agent, steps, key, episodes, actions, compile_only: bool):
     if not isinstance(agent, Agent):
         if actions in ("deterministic", "sample"):
             raise ValueError(f"actions={actions!r} needs an Agent (sra.load); a bare env plays 'random' or 'zero'")
-        return play(env, key=key, num_steps=steps, actions=actions, compile_only=compile_only)
+        return play(env, key=key, num_steps=steps, actions=actions)
     return play(env, agent.nets, agent.learner, key=key, num_steps=steps, actions=actions, hyper=agent.hyper,
-                state=agent.state, curricula=agent.trainer.curricula, compile_only=compile_only)
+                state=agent.state, curricula=agent.trainer.curricula)
 
 
 # ------------------------------------------------------------------------------------------------- sra-play
@@ -415,11 +353,9 @@ def _play_main(args) -> int:
         # Which headless GL backend starts is checked in a subprocess; let it run while JAX compiles the rollout.
         probe = threading.Thread(target=render.gl_backend, daemon=True)
         probe.start()
-    actions = "sample" if args.stochastic else "deterministic"
-    # The rollout compiles (most of a first play's time) while the checkpoint is read: it needs only shapes.
-    agent = load(args.run_dir, args.learner,
-                 while_restoring=lambda shapes: compile_rollout(shapes, episodes=args.episodes, actions=actions))
-    out = rollout(agent, episodes=args.episodes, key=jax.random.PRNGKey(args.seed), actions=actions)
+    agent = load(args.run_dir, args.learner)
+    out = rollout(agent, episodes=args.episodes, key=jax.random.PRNGKey(args.seed),
+                  actions="sample" if args.stochastic else "deterministic")
     print(f"{args.run_dir}: learner {agent.index} (condition '{agent.condition}', seed {agent.seed}), "
           f"update {agent.updates_done}, {'stochastic' if args.stochastic else 'deterministic'} policy")
     names = list(out.episodes)

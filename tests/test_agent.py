@@ -79,39 +79,6 @@ def test_rollout_episodes_and_policy(goal_run):
         sra.rollout(agent, steps=5, episodes=1)
 
 
-
-def test_rollout_compiled_while_the_checkpoint_is_read_is_the_one_that_runs(goal_run, monkeypatch):
-    """sra-play compiles its rollout from the state's shapes while `load` restores the checkpoint: the program
-    compiled there must be the one the rollout then runs (no second compile) and give the same trajectory."""
-    from sra import agent as A
-    d, _, _ = goal_run
-    monkeypatch.setattr(A, "_PLAYS", {})
-    seen = []
-
-    def compile_here(shapes):
-        assert all(isinstance(x, jax.ShapeDtypeStruct) for x in jax.tree.leaves(shapes.state))
-        seen.append(shapes.index)
-        A.compile_rollout(shapes, episodes=2, actions="sample")
-
-    agent = sra.load(d, learner=1, while_restoring=compile_here)
-    assert seen == [1] and len(A._PLAYS) == 1
-    entry = next(iter(A._PLAYS.values()))
-    assert entry["compiled"] is not None
-    plain = entry["jit"]
-    entry["jit"] = lambda *a: pytest.fail("the rollout compiled again instead of running the precompiled program")
-    fast = sra.rollout(agent, episodes=2, key=jax.random.PRNGKey(5), actions="sample")
-    entry["jit"] = plain
-    monkeypatch.setattr(A, "_PLAYS", {})
-    slow = sra.rollout(sra.load(d, learner=1), episodes=2, key=jax.random.PRNGKey(5), actions="sample")
-    np.testing.assert_array_equal(fast.trajectory.qpos, slow.trajectory.qpos)
-    np.testing.assert_array_equal(fast.episodes["return"], slow.episodes["return"])
-
-    def broken(shapes):
-        raise RuntimeError("compile failed")
-
-    with pytest.raises(RuntimeError, match="compile failed"):
-        sra.load(d, while_restoring=broken)
-
 def test_load_errors(tmp_path, goal_run):
     d, _, _ = goal_run
     with pytest.raises(FileNotFoundError, match="does not exist"):
