@@ -12,19 +12,12 @@
 #   bash scripts/gpu_issue22.sh          (carry .whl)   locally: tar xzf <stage>.tgz -C results
 #   then: python scripts/goal_diagnosis.py --out results/goal_reacher_diagnosis --table   (stage 1)
 #         python -m sweeps.sagg_reacher results/sagg_reacher_gpu                            (stage 2)
-set -o pipefail
 T0=$(date +%s)
-BUDGET=${BUDGET:-570}
-[ -n "$NO_GPU_ENV" ] || source scripts/gpu_env.sh  # NO_GPU_ENV=1: a CPU dry run (with tiny SEEDS/STEPS)
-export PYTHONUNBUFFERED=1 JAX_COMPILATION_CACHE_DIR=$PWD/runs/jax-cache
-mkdir -p runs
-touch runs/issue22.done
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/gpu.txt 2>&1
+DONE_FILE=issue22.done
+source scripts/gpu_sweep_stage.sh
 (while true; do nvidia-smi --query-gpu=memory.used --format=csv,noheader >> $OUT/mem.txt 2>/dev/null; sleep 20; done) &
 MON=$!
 SEEDS=${SEEDS:-10}
-DONE_FILE=issue22.done
-source scripts/gpu_sweep_stage.sh
 
 # The target holds on the CPU already (results/goal_reacher_diagnosis, target_cpu10): its GPU repeat only with TARGET=1.
 if [ -n "$TARGET" ] && ! grep -q target runs/issue22.done; then

@@ -1,9 +1,19 @@
-# Sourced by the issue scripts: run_stage NAME ARGS... runs `python train.py --sweep NAME ARGS` as one resumable
+# Sourced by the issue scripts (set DONE_FILE first): run_stage NAME ARGS... runs `python train.py --sweep NAME ARGS` as one resumable
 # stage of a device-tool call. Needs T0, BUDGET, OUT and runs/ (the caller's). A stage already named in
 # runs/$DONE_FILE is skipped; one that finds its checkpoints under runs/NAME resumes (a warm machine keeps runs/);
 # a stage that runs out of time gets SIGTERM (train.py checkpoints) and is resumed by the next call on the same
 # machine. Its run directory, without checkpoints, is tarred into $OUT/NAME.tgz after every call, finished or not.
 # Returns 1 when the stage did not finish (the caller stops there).
+# Sourcing it also starts the call: its clock (T0, BUDGET: default 570 s), the GPU packages (NO_GPU_ENV=1: a CPU dry
+# run with tiny SEEDS / STAGE_ARGS), runs/ and the record of finished stages runs/$DONE_FILE, the card in gpu.txt.
+set -o pipefail
+T0=${T0:-$(date +%s)}
+BUDGET=${BUDGET:-570}
+[ -n "$NO_GPU_ENV" ] || source scripts/gpu_env.sh
+export PYTHONUNBUFFERED=1 JAX_COMPILATION_CACHE_DIR=$PWD/runs/jax-cache
+mkdir -p runs
+touch runs/$DONE_FILE
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/gpu.txt 2>&1
 left() { echo $((T0 + BUDGET - $(date +%s) - 45)); }
 run_stage() {
   local stage=$1; shift
