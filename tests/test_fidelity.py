@@ -152,14 +152,16 @@ def test_conditions_with_env_fields_validate():
 
 # --------------------------------------------------------------------------------------------- calibration
 # Measured with sra.calibrate (seed 0; random: 16 envs x 2 episodes, scripted: 4 envs x 2 episodes), per episode:
-# (return, touches, penalty). A preset that drifts from these values fails here. Re-measured for one entry when pip
-# moved to mujoco / mujoco-mjx 4.2.0 (2026-12-20) with the code unchanged: unity/scripted's penalty went from 0.430 to
-# 0.402 (-7 %; return 3.55 -> 3.60, touches 4.5 unchanged); the other five stayed within the tolerance.
+# (return, touches, penalty). A preset that drifts from these values fails here. One entry has two measured values:
+# unity/scripted's 8 episodes give penalty 0.430 (return 3.550) on some machines and 0.402 (3.596) on others with the
+# same code and packages (0.430 under mujoco 4.1.0 and on 2026-12-21's AMD EPYC with avx512 under 4.2.0; 0.402 on
+# 2026-12-20's machine and in CI under 4.2.0): the scripted controller's trajectory in one episode diverges from
+# float-level differences of the compiled program (touches 4.5 either way). It must match one of the two.
 CALIBRATION = {
     ("paper", "random"): (-0.927, 0.375, 1.198),
     ("paper", "scripted"): (0.641, 1.0, 0.282),
     ("unity", "random"): (-0.792, 0.5625, 1.198),
-    ("unity", "scripted"): (3.596, 4.5, 0.402),
+    ("unity", "scripted"): ((3.596, 4.5, 0.402), (3.550, 4.5, 0.430)),
     ("realtime", "random"): (0.227, 0.719, 0.299),
     ("realtime", "scripted"): (10.16, 11.625, 0.204),
 }
@@ -172,7 +174,9 @@ def test_calibration_of_each_preset(preset_name):
     for policy, n_envs in (("random", 16), ("scripted", 4)):
         c = runs[policy] = calibrate(preset_name, policy, envs_=n_envs, episodes=2)
         want = CALIBRATION[(preset_name, policy)]
-        assert (c.ret, c.touches, c.penalty) == pytest.approx(want, rel=0.02, abs=0.01), (policy, c)
+        modes = want if isinstance(want[0], tuple) else (want,)
+        got = (c.ret, c.touches, c.penalty)
+        assert any(got == pytest.approx(m, rel=0.02, abs=0.01) for m in modes), (policy, c, modes)
     # Against FIDELITY.md's random-policy table (one 32-env episode there; seed noise ~0.2 touches).
     fid = {"paper": "isi 4167, penalty per physics step", "unity": "isi 833, penalty per physics step",
            "realtime": "realtime"}[preset_name]
