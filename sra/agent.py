@@ -190,7 +190,7 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
     curricula = tuple(curricula) if hyper is not None and state is not None else ()
     cache = (id(env), id(nets), actions, num_steps, tuple(map(id, curricula)))
     if cache not in _PLAYS:
-        stack = wrap_for_training(env, 1, action_ranges=any(getattr(c, "action_ranges", False) for c in curricula))
+        stack = wrap_for_training(env, 1, action_ranges=any(c.action_ranges for c in curricula))
         act = _act(nets, actions, env.action_size)
         stats = [s for s in episode_stats_of(env)]
         metric_names = tuple(getattr(env, "step_metrics", ()))

@@ -22,6 +22,16 @@ SWITCH_SAMPLERS = ("sagg", "uniform", "fixed")
 """`Config.switch_samplers`' default (what Hyper.goal_sampler indexed before the field existed)."""
 
 
+def fmt_steps(x: float) -> str:
+    """A step count as people write it: 400K, 2M, 1.5M, 37."""
+    x = float(x)
+    if x >= 1e6 and x % 1e5 == 0:
+        return f"{x / 1e6:g}M"
+    if x >= 1e3 and x % 100 == 0:
+        return f"{x / 1e3:g}K"
+    return f"{x:g}"
+
+
 @dataclasses.dataclass(frozen=True)
 class Config:
     """Static configuration: everything that fixes an array shape or the program's structure."""

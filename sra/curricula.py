@@ -31,13 +31,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from sra import goals as G
-from sra.config import Config, Hyper
+from sra.config import Config, Hyper, fmt_steps
 from sra.envs.base import ATTEMPT_METRICS, LOOP, loop_inputs_of
-
-
-def _fmt_steps(v) -> str:
-    from sra.learners import fmt_steps
-    return fmt_steps(v)
 
 
 def last_decision_step(config: Config) -> int:
@@ -64,7 +59,47 @@ def penalty_coefficients(current: jax.Array, starting: jax.Array, steps, episode
     return jnp.where(gated & ~starting, current, target)
 
 
-class PenaltyOnset:
+class Curriculum:
+    """What a registered curriculum does where it says nothing else: no state, no plan, no record, no inputs after
+    training, no joint ranges; every field it reads matters as it is; subclasses set `name`, `metrics`, `fields`,
+    `applies` and the functions they need (`register_curriculum` lists them all)."""
+
+    name = ""
+    metrics: Tuple[str, ...] = ()
+    fields: Tuple[str, ...] = ()
+    columns: Tuple[str, ...] = ()
+    names: Dict[str, Callable] = {}
+    action_ranges = False
+
+    def __init__(self, config: Config = None, env=None, num_envs: int = 0, after_reset: Callable = None):
+        pass
+
+    @staticmethod
+    def applies(config: Config, env) -> bool:
+        raise NotImplementedError
+
+    @staticmethod
+    def effective(values: Dict[str, float], config: Config) -> Dict[str, Any]:
+        return dict(values)
+
+    @staticmethod
+    def why_same(raw: Dict[str, list], config: Config) -> Optional[str]:
+        return None
+
+    def init(self, hyper: Hyper, key, env_state):
+        return None, key, env_state
+
+    def start_rollout(self, state, key, hyper: Hyper):
+        return None, None, key
+
+    def record(self, env_state) -> Dict[str, jax.Array]:
+        return {}
+
+    def inputs_at(self, state, env_state, train_state, hyper: Hyper) -> Dict[str, jax.Array]:
+        return {}
+
+
+class PenaltyOnset(Curriculum):
     """The critical-period curriculum: lesson 1 without, lesson 2 with the movement penalty (`hyper.onset`,
     `hyper.penalty`, `hyper.onset_gating`). Metrics: `penalty_coef` (the mean coefficient at the rollout's end) and
     `lesson` (1 + the share of envs in lesson 2)."""
@@ -75,7 +110,7 @@ class PenaltyOnset:
     """The `Hyper` fields it reads (where it does not apply to a run they change nothing)."""
     columns = ("onset", "penalty")
     """The fields every learner table (`Learners.table`, metrics.npz) holds, whether or not a run varies them."""
-    names = {"onset": lambda v: f"onset {_fmt_steps(v)}"}
+    names = {"onset": lambda v: f"onset {fmt_steps(v)}"}
     """How a condition's name shows a field's value (else `field=value`)."""
 
     @staticmethod
@@ -101,7 +136,7 @@ class PenaltyOnset:
     def why_same(raw: Dict[str, list], config: Config) -> Optional[str]:
         """Why conditions whose `fields` take the values `raw` ({field: sorted distinct values}) coincide."""
         last = last_decision_step(config)
-        onsets = ", ".join(_fmt_steps(v) for v in raw["onset"])
+        onsets = ", ".join(fmt_steps(v) for v in raw["onset"])
         if raw["penalty"] == [0.0]:
             return "their penalty is 0, so the onset changes nothing"
         if min(raw["onset"]) > last:
@@ -113,22 +148,10 @@ class PenaltyOnset:
                     f"{config.num_envs} envs per decision)")
         return None
 
-    def __init__(self, config: Config = None, env=None, num_envs: int = 0, after_reset: Callable = None):
-        pass
-
-    def init(self, hyper: Hyper, key, env_state):
-        return None, key, env_state
-
-    def start_rollout(self, state, key, hyper: Hyper):
-        return None, None, key
-
     def before_step(self, state, plan, x, env_state, ctx, hyper: Hyper) -> Dict[str, jax.Array]:
         starting = env_state.info["episode"]["length"] == 0  # EpisodeStats: no decision taken in this episode
         current = env_state.info[LOOP]["penalty_coef"]
         return {"penalty_coef": penalty_coefficients(current, starting, ctx["steps"], ctx["episodes"], hyper)}
-
-    def record(self, env_state) -> Dict[str, jax.Array]:
-        return {}
 
     def inputs_at(self, state, env_state, train_state, hyper: Hyper) -> Dict[str, jax.Array]:
         # Every env at an episode start, so the gated lesson is read as a new episode would read it.
@@ -166,7 +189,7 @@ def joint_range(mat: G.MaturationState, hyper: Hyper) -> jax.Array:
     return jnp.where(hyper.maturation > 0.5, r, jnp.ones_like(r))
 
 
-class GoalCurriculum:
+class GoalCurriculum(Curriculum):
     """Goals from a sampler (sra.goals) for a goal task (sra.envs.base.GoalTask), and McSAGG's maturational clock.
 
     The sampler's tree is fixed during a rollout, so `start_rollout` draws the rollout's goals in one call, one per
@@ -184,8 +207,6 @@ class GoalCurriculum:
     clock still runs."""
 
     name = "goals"
-    columns = ()
-    names = {}
     fields = ("goal_sampler", "goal_p_mode1", "goal_p_mode2", "goal_p_mode3", "goal_sigma", "maturation",
               "mat_psi0", "mat_lam", "mat_maxinc", "mat_rate_proximal", "mat_rate_distal", "mat_r_min")
     metrics = ("goal_reachable_frac", "attempt_reachable_frac", "competence", "attempts", "attempts_dropped",
@@ -197,16 +218,8 @@ class GoalCurriculum:
         return config.goals != "none"
 
     @staticmethod
-    def effective(values: Dict[str, float], config: Config) -> Dict[str, Any]:
-        return dict(values)
-
-    @staticmethod
     def why_inactive(config: Config) -> str:
         return "the run has no goal sampler (goals='none'), so the goal and maturation fields change nothing"
-
-    @staticmethod
-    def why_same(raw: Dict[str, list], config: Config) -> Optional[str]:
-        return None
 
     def __init__(self, config: Config, env, num_envs: int, after_reset: Callable):
         if not getattr(env, "goal_conditioned", False):
@@ -361,7 +374,7 @@ CURRICULA: list = []
 
 
 def register_curriculum(cls) -> None:
-    """Add a curriculum class: `name`, `metrics`, `fields` (the `Hyper` fields it reads), `columns` (those the
+    """Add a curriculum class (a `Curriculum`): `name`, `metrics`, `fields` (the `Hyper` fields it reads), `columns` (those the
     learner table always records), `names` ({field: value -> text} for condition names), the static
     `applies(config, env)`, `effective(values, config)`, `why_inactive(config)`, `why_same(raw, config)`, a
     constructor `cls(config, env, num_envs, after_reset)` and the instance functions of the module docstring."""
@@ -400,7 +413,6 @@ def check_hyper(config: Config, hyper: Hyper, env) -> None:
     if config.maturation:
         G.MaturationParams(rates=np.stack([a(h.mat_rate_proximal), a(h.mat_rate_distal)], -1), r_min=a(h.mat_r_min),
                            psi0=a(h.mat_psi0), lam=a(h.mat_lam), maxinc=a(h.mat_maxinc))
-
 
 
 register_curriculum(PenaltyOnset)

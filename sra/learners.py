@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from sra.config import HYPER_ALIASES, Config, Hyper, scalar_fields
+from sra.config import HYPER_ALIASES, Config, Hyper, fmt_steps, scalar_fields  # noqa: F401  (fmt_steps: re-exported)
 from sra.loop import cached_trainer
 
 
@@ -63,15 +63,6 @@ class Learners:
                 values[name] = jnp.full((n,), getattr(default, name), jnp.float32)
         return cls(data["conditions"], np.asarray(data["condition"], np.int32), np.asarray(data["seed"], np.int64),
                    Hyper(env=env, **values))
-
-
-def fmt_steps(x: float) -> str:
-    x = float(x)
-    if x >= 1e6 and x % 1e5 == 0:
-        return f"{x / 1e6:g}M"
-    if x >= 1e3 and x % 100 == 0:
-        return f"{x / 1e3:g}K"
-    return f"{x:g}"
 
 
 def condition_name(values: Dict[str, Any]) -> str:

@@ -96,7 +96,7 @@ def make_train(config: Config) -> Trainer:
     # The curricula come first: whether the stack applies joint ranges is theirs to say (McSAGG's clock).
     curricula = curricula_for(config, env, config.num_envs, lambda s: batched.after_reset(s))
     batched = wrap_for_training(env, config.num_envs,
-                                action_ranges=any(getattr(c, "action_ranges", False) for c in curricula))
+                                action_ranges=any(c.action_ranges for c in curricula))
     nets = ppo.make_networks(config, env.action_size)
     num_envs, horizon = config.num_envs, config.rollout_length
     episode_length = getattr(env, "fixed_episode_length", None) if config.scheduled_resets else None
@@ -192,7 +192,7 @@ def _goal_evaluation(config: Config, env, nets: ppo.Networks, curricula) -> Opti
     def act(learner, obs):
         return ppo.deterministic_action(nets, learner.params, ppo.normalize(nets, learner, obs))
 
-    ranged = getattr(goal, "action_ranges", False)
+    ranged = goal.action_ranges
     evaluate = goal.evaluator(act, lambda n: Batched(ActionRange(env) if ranged else env, n))
     return lambda state, hyper, goals: evaluate(state.learner, state.curricula[goal.name], hyper, goals)
 
