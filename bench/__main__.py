@@ -5,7 +5,8 @@ Benchmarks: env (env_throughput), walker (env_throughput.run_walker: the quadrup
 profiled fixes' before/after), scaling (+ scaling.png), brax (brax_baseline),
 goals (goal_sampler: SAGG-RIAC's share of an iteration), play (sra-play's rollout vs the env), distributed
 (one sweep as 2 processes vs 1: sra.launch), babbling (sra.babbling's actions/s per strategy and the memory
-search's cost) and
+search's cost), stages (where one update's time goes: env, policy passes, GAE, SGD; stages.py), switches
+(train_throughput.run_switches: issue 25's speed switches against the default) and
 parity (brax_baseline.parity; long) only when named. On GPU set XLA_PYTHON_CLIENT_PREALLOCATE=false
 before python starts, or the peak-memory columns mean nothing.
 
@@ -25,10 +26,11 @@ from typing import Dict, List
 
 import jax
 
-from bench import babbling, brax_baseline, common, distributed, env_throughput, goal_sampler, play, scaling, train_throughput
+from bench import (babbling, brax_baseline, common, distributed, env_throughput, goal_sampler, play, scaling, stages,
+                   train_throughput)
 
 DEFAULT = ("train", "fixes", "scaling", "brax", "env", "walker")
-ALL = DEFAULT + ("goals", "parity", "play", "distributed", "babbling")
+ALL = DEFAULT + ("goals", "parity", "play", "distributed", "babbling", "stages", "switches")
 DEVICE_KEYS = ("device", "platform", "num_devices", "jax")
 
 
@@ -48,8 +50,12 @@ def run_bench(name: str, quick: bool, out: str, names, args) -> List[Dict]:
         return distributed.run(quick)
     if name == "babbling":
         return babbling.run(quick)
+    if name == "stages":
+        return stages.run(quick, n)
     if name == "fixes":
         return train_throughput.run_fixes(quick, n)
+    if name == "switches":
+        return train_throughput.run_switches(quick, n)
     if name == "scaling":
         return scaling.run(quick, n, with_brax="brax" in names or not quick, out_dir=out)
     if name == "brax":
@@ -102,7 +108,7 @@ def write_results(rows: List[Dict], out: str, meta: Dict) -> int:
     path = os.path.join(out, "results.json")
     # A row is replaced only by a new row of the same benchmark, label, variant, size and device: a rerun at
     # other sizes or of other variants adds to the table.
-    ident = lambda r: tuple(r.get(k) for k in ("bench", "label", "variant", "learners", "batch") + DEVICE_KEYS)  # noqa: E731
+    ident = lambda r: tuple(r.get(k) for k in ("bench", "label", "variant", "stage", "learners", "batch") + DEVICE_KEYS)  # noqa: E731
     kept, old_meta = [], {}
     if os.path.exists(path):
         with open(path) as f:

@@ -138,3 +138,34 @@ def run_fixes(quick: bool = False, learners: Optional[Sequence[int]] = None) -> 
                   flush=True)
             rows.append(r)
     return rows
+
+
+SWITCH_LEARNERS = (1, 12)
+SWITCHES = (  # (variant, Config fields): each alone against the default, then all together
+    ("default", {}),
+    ("critic one pass", {"critic_one_pass": True}),
+    ("rollout unroll 2", {"rollout_unroll": 2}),
+    ("rollout unroll 4", {"rollout_unroll": 4}),
+    ("sgd unroll 4", {"sgd_unroll": 4}),
+    ("all", {"critic_one_pass": True, "rollout_unroll": 4, "sgd_unroll": 4}),
+)
+
+
+def run_switches(quick: bool = False, learners: Optional[Sequence[int]] = None) -> List[Dict]:
+    """The speed switches of issue 25 (`Config.critic_one_pass`, `rollout_unroll`, `sgd_unroll`: the same math,
+    tests/test_loop.py), each against the default program in one process on one device."""
+    config = bench_config(quick)
+    rows = []
+    for n in learners or ((2,) if quick else SWITCH_LEARNERS):
+        base = None
+        for variant, fields in SWITCHES:
+            t = measure(dataclasses.replace(config, **fields), n)
+            base = base or t["decisions_per_s"]
+            r = common.row("switches", learners=t["learners"], variant=variant, envs_per_learner=config.num_envs,
+                           rollout_length=config.rollout_length, decisions_per_s=t["decisions_per_s"],
+                           vs_default=t["decisions_per_s"] / base, seconds_per_update=t["seconds"] / UPDATES,
+                           compile_s=t["compile_s"])
+            print(f"switches N={n} {variant}: {r['decisions_per_s']:.3g} decisions/s (x{r['vs_default']:.2f}), "
+                  f"compile {r['compile_s']:.1f}s", flush=True)
+            rows.append(r)
+    return rows

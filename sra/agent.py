@@ -27,6 +27,7 @@ import numpy as np
 
 from sra import checkpoint as ckpt
 from sra import ppo
+from sra.config import pinned_precision
 from sra.envs.base import episode_stats_of
 
 ACTIONS = ("deterministic", "sample", "random", "zero")
@@ -219,7 +220,7 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
             _, out = jax.lax.scan(step, s, jax.random.split(k_run, num_steps))
             return out
 
-        _PLAYS[cache] = (env, nets, jax.jit(run))
+        _PLAYS[cache] = (env, nets, jax.jit(run if nets is None else pinned_precision(nets.config, run)))
     out = jax.device_get(_PLAYS[cache][2](learner, hyper, state, key))
     done = np.asarray(out["done"]) > 0
     flags = set(getattr(env, "flag_metrics", ()))

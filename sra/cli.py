@@ -154,6 +154,9 @@ def parser(studies: Optional[Dict] = None) -> argparse.ArgumentParser:
                    "lesson changes only after 100 finished episodes, and each env takes the penalty at its next "
                    "episode start")
     g.add_argument("--lr", type=float, default=None, help="initial learning rate (default 3e-4)")
+    g.add_argument("--matmul-precision", choices=("highest", "tensorfloat32", "default"), default=None,
+                   help="float32 matmul precision (default highest: float32 on every device; 'default' lets XLA "
+                   "use TF32 on Ampere/Hopper GPUs, faster and ~1e-3 less precise per product)")
     g = p.add_argument_group("output")
     g.add_argument("--out", default=None, help="run directory (default runs/<name>-<timestamp>)")
     g.add_argument("--checkpoint-every", type=_steps, default=None, help="learner steps between checkpoints "
@@ -166,6 +169,10 @@ def parser(studies: Optional[Dict] = None) -> argparse.ArgumentParser:
     g.add_argument("--no-analysis", action="store_true", help="skip the REPORT.md/figures after a sweep")
     g.add_argument("--debug", action="store_true", help="show the traceback of an error")
     g.add_argument("--stop-after", type=positive_int, default=None, help=argparse.SUPPRESS)
+    g.add_argument("--cpu-devices", type=positive_int, default=None, help="on a CPU: split it into N XLA devices, "
+                   "each running its share of the learners (one per core: 1.9x the decisions/s at 12 learners on "
+                   "2 cores); results then differ from one device's at float rounding, as for any other batching "
+                   "of the learners. No effect on a GPU")
     d = p.add_argument_group("several processes / hosts (jax.distributed; see sra/distributed.py, README)")
     d.add_argument("--distributed", action="store_true", help="join a multi-process run: every process runs this "
                    "same command; the learners are sharded over all processes' devices. Without the flags below "
@@ -261,7 +268,8 @@ def _config_from_args(args, default_preset: str, study_config=None) -> Config:
         overrides.update(learner)
     for flag, field in (("steps", "total_steps"), ("envs_per_learner", "num_envs"),
                         ("rollout_length", "rollout_length"), ("minibatch_size", "minibatch_size"),
-                        ("updates_per_chunk", "updates_per_chunk"), ("goals", "goals")):
+                        ("updates_per_chunk", "updates_per_chunk"), ("goals", "goals"),
+                        ("matmul_precision", "matmul_precision")):
         value = getattr(args, flag, None)
         if value is not None:
             overrides[field] = value
@@ -283,6 +291,7 @@ def _key_values(items, flag: str) -> Dict[str, str]:
 
 def run(args) -> int:
     from sra import study as study_registry
+    _cpu_devices(args.cpu_devices)
     _join(args)
     if getattr(args, "seed", None) is not None:
         if args.seed < 0:
@@ -369,6 +378,17 @@ def latest_checkpoint(run_dir: str) -> Optional[int]:
     path = os.path.join(run_dir, "checkpoints")
     steps = [int(n) for n in os.listdir(path) if n.isdigit()] if os.path.isdir(path) else []
     return max(steps) if steps else None
+
+
+def _cpu_devices(n: Optional[int]) -> None:
+    """--cpu-devices: XLA's CPU client with n devices (must come before anything touches a device)."""
+    if n is None:
+        return
+    import jax
+    try:
+        jax.config.update("jax_num_cpu_devices", n)
+    except RuntimeError as e:  # the backend already started (only possible when called as a library)
+        raise UsageError(f"--cpu-devices {n}: {e}") from None
 
 
 def _join(args) -> None:

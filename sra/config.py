@@ -8,6 +8,7 @@ Steps are counted as ML-Agents counted them: a learner's decisions summed over i
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any, Dict, Optional, Tuple
 
@@ -119,6 +120,23 @@ class Config:
     same numbers, two fewer critic passes in the sequential loop (the rollout stores the next observations).
     Off by default: measured 0.92x on an H200 at 512 learners (the batched pass moves [T, B, 128] activations
     through memory) and no gain on CPU (BENCHMARKS.md, "fixes")."""
+    critic_one_pass: bool = False
+    """With the values computed per step (`values_after_rollout` off): the critic's two passes of a decision (its
+    observation, and the pre-reset next observation that bootstraps a truncation) as one pass over both stacked, a
+    [2 x num_envs] batch instead of two of num_envs. The same math, equal up to float rounding (tested); a speed
+    switch (BENCHMARKS.md, "stages")."""
+    rollout_unroll: int = 1
+    """Decisions per iteration of the rollout's `lax.scan` (its `unroll`): fewer loop iterations with larger
+    bodies. The same math at any value, equal up to float rounding (XLA fuses the larger body differently; tested);
+    a speed switch (BENCHMARKS.md, "stages")."""
+    sgd_unroll: int = 1
+    """Minibatch steps per iteration of an epoch's `lax.scan` (its `unroll`), as `rollout_unroll` for the update."""
+    matmul_precision: str = "highest"
+    """Float32 matmul precision of the training, evaluation and play programs (`jax.default_matmul_precision` while
+    they are traced; the networks' and the physics' products alike): 'highest' (float32 on every device, so a GPU
+    run computes what the CPU computes up to summation order), 'tensorfloat32' or 'default' (XLA's choice: TF32
+    on Ampere and Hopper GPUs, faster products with ~1e-3 relative error each; every GPU run before 2026-12-21 ran
+    so). The CPU multiplies in float32 under every setting (tested: the same numbers)."""
 
     @property
     def buffer_size(self) -> int:
@@ -140,7 +158,7 @@ class Config:
 
     def validate(self) -> "Config":
         for name in ("num_envs", "rollout_length", "minibatch_size", "num_epochs", "total_steps",
-                     "schedule_steps", "updates_per_chunk"):
+                     "schedule_steps", "updates_per_chunk", "rollout_unroll", "sgd_unroll"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -158,7 +176,7 @@ class Config:
         for name, valid in CHOICES.items():
             if getattr(self, name) not in valid:
                 raise ValueError(f"unknown {name} {getattr(self, name)!r}; valid: {', '.join(valid)}")
-        for name in ("layer_norm", "shrink_perturb"):
+        for name in ("layer_norm", "shrink_perturb", "critic_one_pass"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if not self.action_clip > 0:
@@ -219,6 +237,15 @@ class Config:
         return cls(**data)
 
 
+def pinned_precision(config: Config, fn):
+    """`fn`, traced under `config.matmul_precision` (wrap a function before jitting it)."""
+    @functools.wraps(fn)
+    def pinned(*args, **kwargs):
+        with jax.default_matmul_precision(config.matmul_precision):
+            return fn(*args, **kwargs)
+    return pinned
+
+
 PRESETS_VERSION = 2
 """1: env presets before 2026-12-15 (the reacher's `paper` = ISI 250 physics steps); 2: the frame reading."""
 
@@ -229,7 +256,8 @@ def _tuplify(v):
 
 ACTIVATIONS = ("swish", "relu", "tanh", "elu")
 CHOICES = {"action_transform": ("clip", "tanh"), "advantage_norm": ("buffer", "minibatch"),
-           "entropy_reduce": ("mean", "sum"), "schedule": ("linear", "constant")}
+           "entropy_reduce": ("mean", "sum"), "schedule": ("linear", "constant"),
+           "matmul_precision": ("highest", "tensorfloat32", "default")}
 
 
 @struct.dataclass

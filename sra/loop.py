@@ -38,7 +38,7 @@ from brax.training.acme import running_statistics
 from flax import struct
 
 from sra import envs, ppo
-from sra.config import Config, Hyper
+from sra.config import Config, Hyper, pinned_precision
 from sra.curricula import check_hyper as _check_curricula
 from sra.curricula import curricula_for
 from sra.envs.base import LOOP, episode_stats_of
@@ -135,15 +135,21 @@ def make_train(config: Config) -> Trainer:
             out = _transition(env_state, nxt, raw, log_prob, scheduled, stats, config.values_after_rollout)
             if not config.values_after_rollout:
                 # The value of the observation the action led to, before any auto-reset, bootstraps truncations.
-                out["value"] = ppo.value(nets, learner.params, norm_obs)
-                out["next_value"] = ppo.value(nets, learner.params, ppo.normalize(nets, learner, nxt.info["final_obs"]))
+                norm_next = ppo.normalize(nets, learner, nxt.info["final_obs"])
+                if config.critic_one_pass:  # one [2B] pass: the same rows, one network call
+                    both = ppo.value(nets, learner.params, jnp.concatenate([norm_obs, norm_next]))
+                    out["value"], out["next_value"] = both[:num_envs], both[num_envs:]
+                else:
+                    out["value"] = ppo.value(nets, learner.params, norm_obs)
+                    out["next_value"] = ppo.value(nets, learner.params, norm_next)
             out["curricula"] = {c.name: {"written": written[c.name], "record": c.record(nxt)} for c in curricula}
             episodes = episodes + nxt.done.sum().astype(jnp.int32)
             return (nxt, key, steps + num_envs, episodes), out
 
         scanned = (jnp.arange(horizon, dtype=jnp.int32), xs)
         carry = (state.env_state, key, state.learner_steps, state.episodes)
-        (env_state, key, steps, episodes), traj = jax.lax.scan(step, carry, scanned, length=horizon)
+        (env_state, key, steps, episodes), traj = jax.lax.scan(step, carry, scanned, length=horizon,
+                                                                 unroll=config.rollout_unroll)
         if config.values_after_rollout:  # [T, B] each, one batched pass per critic input
             traj["value"], traj["next_value"] = (ppo.value(nets, learner.params, ppo.normalize(nets, learner, o))
                                                  for o in (traj["obs"], traj.pop("final_obs")))
@@ -178,8 +184,10 @@ def make_train(config: Config) -> Trainer:
     def train(hyper: Hyper, key: jax.Array):
         return run_chunk(init(hyper, key), hyper, config.num_updates, 0)
 
-    return Trainer(config, env, nets, init, run_chunk, train, _goal_evaluation(config, env, nets, curricula),
-                   curricula, names)
+    evaluate = _goal_evaluation(config, env, nets, curricula)
+    pin = functools.partial(pinned_precision, config)
+    return Trainer(config, env, nets, pin(init), pin(run_chunk), pin(train), evaluate and pin(evaluate), curricula,
+                   names)
 
 
 def _goal_evaluation(config: Config, env, nets: ppo.Networks, curricula) -> Optional[Callable]:

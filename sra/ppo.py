@@ -276,7 +276,7 @@ def update(nets: Networks, learner: Learner, batch: Batch, hyper: Hyper, learner
         perm = jax.random.permutation(k, cfg.buffer_size)
         shuffled = jax.tree.map(
             lambda x: jnp.take(x, perm, axis=0).reshape((n_mb, cfg.minibatch_size) + x.shape[1:]), batch)
-        return jax.lax.scan(minibatch_step, learner, shuffled)
+        return jax.lax.scan(minibatch_step, learner, shuffled, unroll=cfg.sgd_unroll)
 
     learner, stats = jax.lax.scan(epoch, learner, jax.random.split(key, cfg.num_epochs))
     if cfg.shrink_perturb:  # a key of its own (fold_in), so the epochs' keys are the switch-off program's

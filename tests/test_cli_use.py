@@ -140,3 +140,22 @@ def test_a_sweep_with_preset_tiny_uses_the_presets_budget(tmp_path, capsys):
     rows = [ln for ln in report.splitlines() if re.match(r"\| (reward \| )?(0|5e-3) \| onset (400K|800K|2M) \| "
                                                          r"onset (400K|800K|2M) \|", ln)]
     assert rows and all(ln.endswith("| not testable: the same program |") for ln in rows), rows
+
+
+def test_cpu_devices_shard_the_learners_and_come_before_any_device_use(tmp_path, capsys):
+    """--cpu-devices 2 runs the learners as two XLA CPU devices (a fresh process: the flag must come before
+    anything touches a device), and in a process whose backend is up it is a one-line error."""
+    out = str(tmp_path / "two")
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "train.py"), *TINY, "--seeds", "3", "--steps", "256",
+                           "--cpu-devices", "2", "--out", out, "--no-progress"], capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "on 2 CPU device(s)" in proc.stdout, proc.stdout[:1000]
+    with np.load(os.path.join(out, "metrics.npz")) as m:
+        assert m["return"].shape[0] == 3 and list(m["seed"]) == [0, 1, 2]  # the padded 4th learner dropped
+    import jax
+    jax.devices()  # this process's backend is up
+    assert train_main(*TINY, "--cpu-devices", "2", "--out", str(tmp_path / "late")) == 2
+    err = capsys.readouterr().err
+    assert "--cpu-devices 2: jax_num_cpu_devices config should be updated before backends are initialized" in err
+    assert len(err.strip().splitlines()) == 1 and not os.path.exists(tmp_path / "late")

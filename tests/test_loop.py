@@ -158,6 +158,34 @@ def test_fast_paths_equal_the_plain_program(tmp_path, short_episodes):
     np.testing.assert_array_equal(resumed.metrics["return"], sched.metrics["return"])
 
 
+def test_speed_switches_equal_the_default_program(tiny, pair):
+    """The rollout and minibatch scans unrolled and the critic's two per-step passes as one: the default program's
+    numbers up to float rounding (XLA fuses the unrolled or stacked operations differently: on the 2-core CPU each
+    switch alone moved the parameters by <= 5e-7 after 8 updates; a changed loss or rollout moves them by ~1e-2)."""
+    cfg, _ = tiny
+    learners, default = pair
+    fast = _run(dataclasses.replace(cfg, rollout_unroll=4, sgd_unroll=2, critic_one_pass=True), learners)
+    for a, b in zip(jax.tree.leaves(fast.state.learner.params), jax.tree.leaves(default.state.learner.params)):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
+    for k in ("return", "value_loss", "policy_loss", "approx_kl"):
+        np.testing.assert_allclose(fast.metrics[k], default.metrics[k], rtol=1e-4, atol=1e-6, equal_nan=True,
+                                   err_msg=k)
+
+
+def test_matmul_precision_pin_leaves_the_cpu_path_unchanged(tiny, pair):
+    """Config.matmul_precision (default 'highest', pinned so a GPU computes float32 products as the CPU does, not
+    TF32) changes nothing on the CPU: XLA's own choice gives the same numbers, bit for bit."""
+    cfg, _ = tiny
+    learners, pinned = pair
+    assert cfg.matmul_precision == "highest"
+    xla_choice = _run(dataclasses.replace(cfg, matmul_precision="default"), learners)
+    for a, b in zip(jax.tree.leaves(xla_choice.state.learner.params), jax.tree.leaves(pinned.state.learner.params)):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(xla_choice.metrics["policy_loss"], pinned.metrics["policy_loss"])
+    with pytest.raises(ValueError, match="unknown matmul_precision 'fp16'; valid: highest, tensorfloat32, default"):
+        dataclasses.replace(cfg, matmul_precision="fp16").validate()
+
+
 def test_reset_schedule_out_of_phase_is_caught(short_episodes):
     cfg, learners = short_episodes
     programs = sweep.compile_programs(dataclasses.replace(cfg, values_after_rollout=True), learners.size)  # cached
