@@ -184,25 +184,25 @@ def make_train(config: Config) -> Trainer:
     def train(hyper: Hyper, key: jax.Array):
         return run_chunk(init(hyper, key), hyper, config.num_updates, 0)
 
-    evaluate = _goal_evaluation(config, env, nets, curricula)
+    evaluate = _evaluation(config, env, nets, curricula)
     pin = functools.partial(pinned_precision, config)
     return Trainer(config, env, nets, pin(init), pin(run_chunk), pin(train), evaluate and pin(evaluate), curricula,
                    names)
 
 
-def _goal_evaluation(config: Config, env, nets: ppo.Networks, curricula) -> Optional[Callable]:
+def _evaluation(config: Config, env, nets: ppo.Networks, curricula) -> Optional[Callable]:
     """With a curriculum that evaluates on fixed goals (one with an `evaluator`): evaluate(state, hyper, goals) with
     the deterministic policy (else None)."""
-    goal = next((c for c in curricula if hasattr(c, "evaluator")), None)
-    if goal is None:
+    owner = next((c for c in curricula if hasattr(c, "evaluator")), None)
+    if owner is None:
         return None
 
     def act(learner, obs):
         return ppo.deterministic_action(nets, learner.params, ppo.normalize(nets, learner, obs))
 
-    ranged = goal.action_ranges
-    evaluate = goal.evaluator(act, lambda n: Batched(ActionRange(env) if ranged else env, n))
-    return lambda state, hyper, goals: evaluate(state.learner, state.curricula[goal.name], hyper, goals)
+    ranged = owner.action_ranges
+    evaluate = owner.evaluator(act, lambda n: Batched(ActionRange(env) if ranged else env, n))
+    return lambda state, hyper, points: evaluate(state.learner, state.curricula[owner.name], hyper, points)
 
 
 def _init_curricula(curricula, hyper: Hyper, key, env_state: State):

@@ -60,7 +60,6 @@ if _AUTO_GL:
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sra.envs.base import ACTIVE_RGBA, GOAL_RGBA, INACTIVE_RGBA, add_sphere  # noqa: E402,F401  (re-exported)
 GL_HELP = (
     "Headless Linux: install EGL (apt-get install -y --no-install-recommends libegl1 libegl-mesa0 libgl1-mesa-dri "
     "libopengl0; MUJOCO_GL=egl) or OSMesa (apt-get install -y libosmesa6; MUJOCO_GL=osmesa); with MUJOCO_GL "

@@ -1,0 +1,43 @@
+"""The core names no task: the training loop, the learner table, the compiled programs, the host loop, play and
+render, checkpoints, logs and processes hold no curriculum's, metric's or task's word in their code (docstrings and
+comments may explain what plugs in). The words belong to the envs (sra/envs), the curricula (sra/curricula.py), the
+samplers (sra/goals) and the studies (sweeps/). Open work: sra/cli.py still defines --onset, --penalty, --goals and
+--maturation itself, and `sra.study.Study` has a `penalty` field; they are not in CORE yet."""
+
+import ast
+import io
+import os
+import re
+import tokenize
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CORE = ("loop", "learners", "programs", "sweep", "agent", "render", "checkpoint", "runlog", "launch", "distributed")
+TASK_WORDS = re.compile(r"\b(onset\w*|penalty\w*|touch\w*|goals?|goal_\w+|maturation\w*|mat_\w+|lesson\w*|isi(?:_\w+)?|"
+                        r"reacher|walker)\b", re.IGNORECASE)
+
+
+def task_words(source: str):
+    """(line, token) of every code token (a name or a string literal that is not a docstring) with a task word."""
+    docstrings = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str):
+            docstrings.update(range(node.lineno, node.end_lineno + 1))
+    return [(tok.start[0], tok.string) for tok in tokenize.generate_tokens(io.StringIO(source).readline)
+            if tok.type in (tokenize.NAME, tokenize.STRING) and tok.start[0] not in docstrings
+            and TASK_WORDS.search(tok.string)]
+
+
+@pytest.mark.parametrize("module", CORE)
+def test_core_module_names_no_task(module):
+    with open(os.path.join(ROOT, "sra", f"{module}.py")) as f:
+        hits = task_words(f.read())
+    assert not hits, f"sra/{module}.py names a task in its code: {hits[:10]}"
+
+
+def test_the_check_finds_task_words_where_they_are():
+    assert task_words("x = state.info['touched']\ndef f(onset):\n    '''the onset'''\n    return onset\n") == [
+        (1, "'touched'"), (2, "onset"), (4, "onset")]
+    with open(os.path.join(ROOT, "sra", "cli.py")) as f:
+        assert any(tok == '"--onset"' for _, tok in task_words(f.read()))  # the open work the docstring names
