@@ -179,6 +179,9 @@ class Config:
         for name in ("layer_norm", "shrink_perturb", "critic_one_pass"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if self.critic_one_pass and self.values_after_rollout:
+            raise ValueError("critic_one_pass=True needs values_after_rollout=False: with values after the rollout "
+                             "the critic already runs as one batched pass, so the switch would do nothing")
         if not self.action_clip > 0:
             raise ValueError(f"action_clip must be > 0, got {self.action_clip!r}")
         from sra.goals import sampler_names  # local import: goals import nothing from here

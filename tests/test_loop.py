@@ -170,6 +170,8 @@ def test_speed_switches_equal_the_default_program(tiny, pair):
     for k in ("return", "value_loss", "policy_loss", "approx_kl"):
         np.testing.assert_allclose(fast.metrics[k], default.metrics[k], rtol=1e-4, atol=1e-6, equal_nan=True,
                                    err_msg=k)
+    with pytest.raises(ValueError, match="critic_one_pass=True needs values_after_rollout=False"):
+        dataclasses.replace(cfg, critic_one_pass=True, values_after_rollout=True).validate()
 
 
 def test_matmul_precision_pin_leaves_the_cpu_path_unchanged(tiny, pair):
