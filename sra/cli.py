@@ -19,11 +19,7 @@ import numpy as np
 from sra import checkpoint as ckpt
 from sra import distributed, sweep
 from sra.config import Config, preset
-from sra.errors import OneLineParser, positive_int
-
-
-class UsageError(ValueError):
-    pass
+from sra.errors import OneLineParser, UsageError, parse_float_list, positive_int, step_count
 
 
 def parse_seeds(text: str) -> List[int]:
@@ -42,75 +38,39 @@ def parse_seeds(text: str) -> List[int]:
     return seeds
 
 
-def parse_float_list(text: str, flag: str, integer: bool = False) -> List[float]:
-    """'a,b,c' or 'START:STOP:STEP' (STOP excluded)."""
-    text = str(text).strip()
-    try:
-        if ":" in text:
-            parts = [float(t) for t in text.split(":")]
-            if len(parts) != 3:
-                raise ValueError
-            start, stop, step = parts
-            if step <= 0 or stop <= start:
-                raise UsageError(f"{flag} range {text!r} needs STEP > 0 and STOP > START")
-            values = list(np.arange(start, stop, step))
-        else:
-            values = [float(t) for t in text.split(",") if t.strip()]
-    except ValueError:
-        raise UsageError(f"{flag} must be a list like 0,4e5,8e5 or a range START:STOP:STEP; got {text!r}") from None
-    if not values:
-        raise UsageError(f"{flag} is empty: {text!r}")
-    if any(v < 0 for v in values):
-        raise UsageError(f"{flag} values must be >= 0, got {text!r}")
-    if integer:
-        values = [float(int(round(v))) for v in values]
-    return values
-
-
-def _steps(text: str) -> int:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number of steps: {text!r} (e.g. 6e6 or 400000)") from None
-    if value < 0 or value != int(value):
-        raise argparse.ArgumentTypeError(f"steps must be a non-negative integer, got {text!r}")
-    return int(value)
-
-
-DESCRIPTION = """Train the critical-period reacher with PPO: one run, many seeds, or a whole sweep as one program.
-
-    train.py                                   # the paper's agent, a CPU-sized budget
-    train.py --preset mlagents --steps 6e6 --seeds 5 --onset 4e5
-    train.py --sweep critical_period --seeds 20
-    train.py --sweep fidelity --seeds 20          # the fidelity audit's readings + fine onset map (GPU)
-    train.py --env goal_reacher --goals sagg      # goal-conditioned arm, SAGG-RIAC goals
-    train.py --sweep sagg_reacher --seeds 10      # SAGG vs uniform vs fixed targets vs McSAGG
-    train.py --env walker                         # the quadruped walks on joint targets (its defaults: brax PPO)
-    train.py --sweep sagg_walker                  # the same four conditions with motor primitives (GPU)
-    train.py --resume runs/<dir>
-"""
+def description() -> str:
+    """`train.py --help`'s head: what it does and example command lines (the curricula add their own)."""
+    from sra import curricula
+    lines = ["train.py   # the default env and learner, a CPU-sized budget",
+             "train.py --env NAME --seeds 5   # another env (see --env), 5 seeds in one program",
+             "train.py --sweep NAME --seeds 20   # a study of sweeps/ (see --sweep), one program",
+             "train.py --sweep NAME --grid FIELD=a,b,c   # one of its axes replaced",
+             *curricula.examples(),
+             "train.py --resume runs/<dir>   # continue from the newest checkpoint"]
+    pairs = [[part.strip() for part in line.split("#", 1)] for line in lines]
+    width = max(len(cmd) for cmd, _ in pairs)
+    return ("Train PPO learners on sra's MJX envs: one run, many seeds, or a whole study as one batched program.\n\n"
+            + "".join(f"    {cmd:<{width}}   # {note}\n" for cmd, note in pairs))
 
 
 def parser(studies: Optional[Dict] = None) -> argparse.ArgumentParser:
-    from sra import envs
+    from sra import curricula, envs
     from sra import study as study_registry
     from sra.config import PRESETS
 
     names = sorted(studies) if studies is not None else list(study_registry.names())
-    p = OneLineParser(prog=os.path.basename(sys.argv[0]) or "train.py", description=DESCRIPTION,
+    p = OneLineParser(prog=os.path.basename(sys.argv[0]) or "train.py", description=description(),
                       formatter_class=argparse.RawDescriptionHelpFormatter)
     g = p.add_argument_group("what to train")
     g.add_argument("--env", default="sequential_reacher", help=f"env name; one of: {', '.join(envs.names())}")
-    g.add_argument("--env-preset", default="paper", help="env preset: 'paper' (the paper's text in the "
-                   "original's units: ISI 250 frames = 4167 physics steps), 'unity' (the public code: ISI 833, "
-                   "constant hand observation) or 'realtime' (ISI 250 physics steps, sra's values before "
-                   "2026-12-15)")
+    g.add_argument("--env-preset", default="paper", help=f"env preset (default 'paper'); {envs.describe_presets()}")
     g.add_argument("--env-set", action="append", default=[], metavar="FIELD=VALUE",
-                   help="override an env config field, e.g. --env-set isi=833 --env-set sequence=0,1,2,3 "
-                        "(repeatable)")
+                   help="override a field of the env's config, e.g. --env-set episode_length=500, a tuple as "
+                        "--env-set FIELD=0,1,2,3 (repeatable)")
+    learner = ", ".join(f"{e}: {envs.learner_defaults(e).get('preset', 'cpu')}" for e in envs.names())
     g.add_argument("--preset", default=None, help=f"learner preset; one of: {', '.join(PRESETS)}. Default: the "
-                   "env's own ('cpu' for the arm: the paper's learner on a budget a 2-core CPU trains in minutes; "
-                   "'brax' for the walker); 'mlagents' is the paper's full setup (6M steps); a sweep brings its own")
+                   f"env's own ({learner}); 'cpu' is the paper's learner on a budget a 2-core CPU trains in "
+                   "minutes, 'mlagents' the paper's full setup (6M steps); a sweep brings its own")
     g.add_argument("--sweep", default=None, help=f"run a study from sweeps/: {', '.join(names)}")
     g.add_argument("--grid", action="append", default=[], metavar="FIELD=VALUES",
                    help="sweeps: an axis over a traced field (a Hyper field, or env.<field>), values as a list "
@@ -118,16 +78,8 @@ def parser(studies: Optional[Dict] = None) -> argparse.ArgumentParser:
     g.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                    help="sweeps: a study's own option (e.g. --option groups=paper,unity for fidelity)")
     g.add_argument("--groups", default=None, help=argparse.SUPPRESS)  # = --option groups=...
-    from sra.goals.samplers import sampler_names
-    g.add_argument("--goals", default=None, help="goal sampler for goal-conditioned envs (--env goal_reacher), one "
-                   f"of {' | '.join(sampler_names())} or switch. Built in: sagg and riac grow region trees, uniform "
-                   "draws over the goal box, fixed cycles the paper's four targets, reachable is the oracle "
-                   "(uniform over the goals the arm can reach); 'switch' lets each learner's traced "
-                   "Hyper.goal_sampler pick one of Config.switch_samplers (the sagg_reacher sweep uses it)")
-    g.add_argument("--maturation", action="store_true", help="McSAGG's maturational clock: joint command "
-                   "ranges open with competence progress, proximal before distal (needs --goals)")
     g = p.add_argument_group("budget and sizes")
-    g.add_argument("--steps", type=_steps, default=None, help="learner steps (decisions summed over a "
+    g.add_argument("--steps", type=step_count, default=None, help="learner steps (decisions summed over a "
                    "learner's envs, as ML-Agents counts them); default: the preset's")
     g.add_argument("--envs-per-learner", type=positive_int, default=None, help="parallel envs per learner "
                    "(paper: 20)")
@@ -140,26 +92,18 @@ def parser(studies: Optional[Dict] = None) -> argparse.ArgumentParser:
                    "(default 1; a sweep's own default for --sweep)")
     g.add_argument("--seed", type=int, default=None, help="train the single seed S (same as --seeds S,); a "
                    "learner's key is PRNGKey(seed) in every condition")
-    g.add_argument("--onset", type=_steps, default=400_000, help="learner step at which the movement penalty "
-                   "starts (lesson 2); default 400K, the paper's best condition")
-    g.add_argument("--onsets", default=None, help="sweeps: onsets as a list '0,4e5,8e5,2e6' or a range "
-                   "'START:STOP:STEP' (STOP excluded), e.g. 0:3000000:100000 (= --grid onset=...)")
-    g.add_argument("--entropy-coef", "--entropy", dest="entropy_coef", type=float, default=5e-3,
-                   help="entropy coefficient β (paper: 0 or 5e-3)")
+    g.add_argument("--entropy-coef", "--entropy", dest="entropy_coef", type=float, default=None,
+                   help="entropy coefficient β (paper: 0 or 5e-3; default: the study's, else 5e-3)")
     g.add_argument("--entropy-coefs", "--entropies", dest="entropy_coefs", default=None,
                    help="sweeps: comma list of entropy coefficients β (= --grid entropy_coef=...)")
-    g.add_argument("--penalty", type=float, default=None, help="movement-penalty coefficient in lesson 2 "
-                   "(default 1e-3)")
-    g.add_argument("--onset-gating", action="store_true", help="the onset as ML-Agents 0.17 applied it: the "
-                   "lesson changes only after 100 finished episodes, and each env takes the penalty at its next "
-                   "episode start")
     g.add_argument("--lr", type=float, default=None, help="initial learning rate (default 3e-4)")
     g.add_argument("--matmul-precision", choices=("highest", "tensorfloat32", "default"), default=None,
                    help="float32 matmul precision (default highest: float32 on every device; 'default' lets XLA "
                    "use TF32 on Ampere/Hopper GPUs, faster and ~1e-3 less precise per product)")
+    curricula.add_flags(p)
     g = p.add_argument_group("output")
     g.add_argument("--out", default=None, help="run directory (default runs/<name>-<timestamp>)")
-    g.add_argument("--checkpoint-every", type=_steps, default=None, help="learner steps between checkpoints "
+    g.add_argument("--checkpoint-every", type=step_count, default=None, help="learner steps between checkpoints "
                    "(default: about 10 per run); a checkpoint is always written at the end")
     g.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its newest "
                    "checkpoint (its config.json wins over other flags)")
@@ -231,8 +175,8 @@ def _expected_errors():
 
 def _check_numbers(args) -> None:
     """Every numeric flag in range, named when it is not."""
-    checks = (("lr", lambda v: v > 0, "> 0"), ("penalty", lambda v: v >= 0, ">= 0"),
-              ("entropy_coef", lambda v: v >= 0, ">= 0"), ("seed", lambda v: v >= 0, ">= 0"))
+    checks = (("lr", lambda v: v > 0, "> 0"), ("entropy_coef", lambda v: v >= 0, ">= 0"),
+              ("seed", lambda v: v >= 0, ">= 0"))
     for name, ok, rule in checks:
         value = getattr(args, name, None)
         if value is not None and not (np.isfinite(value) and ok(value)):
@@ -250,7 +194,7 @@ def _check_resume_flags(p: argparse.ArgumentParser, args) -> None:
 
 
 def _config_from_args(args, default_preset: str, study_config=None) -> Config:
-    from sra import envs
+    from sra import curricula, envs
     overrides = {"env": args.env, "env_preset": args.env_preset}
     study_config = dict(study_config or {})
     env_overrides = list(study_config.pop("env_overrides", ()))
@@ -268,13 +212,11 @@ def _config_from_args(args, default_preset: str, study_config=None) -> Config:
         overrides.update(learner)
     for flag, field in (("steps", "total_steps"), ("envs_per_learner", "num_envs"),
                         ("rollout_length", "rollout_length"), ("minibatch_size", "minibatch_size"),
-                        ("updates_per_chunk", "updates_per_chunk"), ("goals", "goals"),
-                        ("matmul_precision", "matmul_precision")):
+                        ("updates_per_chunk", "updates_per_chunk"), ("matmul_precision", "matmul_precision")):
         value = getattr(args, flag, None)
         if value is not None:
             overrides[field] = value
-    if getattr(args, "maturation", False):
-        overrides["maturation"] = True
+    overrides.update(curricula.from_flags(args)["config"])  # the curricula's static fields (e.g. a goal sampler)
     overrides.update(study_config)  # what a study compares (its env, its samplers) is not a flag's to change
     return preset(args.preset or env_preset or default_preset, **overrides)
 
@@ -290,6 +232,7 @@ def _key_values(items, flag: str) -> Dict[str, str]:
 
 
 def run(args) -> int:
+    from sra import curricula
     from sra import study as study_registry
     _cpu_devices(args.cpu_devices)
     _join(args)
@@ -304,16 +247,16 @@ def run(args) -> int:
         args.steps = study.steps
     config, base = _config_from_args(args, study.preset if study else "cpu", study.config if study else None)
     config, budget_note = _budget(config, args, study)
-    penalty = args.penalty if args.penalty is not None else (study.penalty if study and study.penalty is not None
-                                                             else 1e-3)
-    base = base.replace(entropy_coef=np.float32(args.entropy_coef), penalty=np.float32(penalty),
-                        onset=np.float32(args.onset), onset_gating=np.float32(1.0 if args.onset_gating else 0.0))
-    if args.lr is not None:
-        base = base.replace(learning_rate=np.float32(args.lr))
-    grid = {k: parse_float_list(v, f"--grid {k}", integer=(k == "onset"))
+    flags = curricula.from_flags(args)
+    # The base learner: the curricula's command-line defaults, the study's values, then the flags given.
+    hyper = {**flags["defaults"], **(study.hyper if study else {}), **flags["hyper"]}
+    for flag, field in (("entropy_coef", "entropy_coef"), ("lr", "learning_rate")):
+        if getattr(args, flag) is not None:
+            hyper[field] = getattr(args, flag)
+    base = base.replace(**{k: np.float32(v) for k, v in hyper.items()})
+    grid = {k: parse_float_list(v, f"--grid {k}", integer=k in curricula.integer_fields())
             for k, v in _key_values(args.grid, "--grid").items()}
-    if args.onsets:
-        grid["onset"] = parse_float_list(args.onsets, "--onsets", integer=True)
+    grid.update(flags["grid"])
     if args.entropy_coefs:
         grid["entropy_coef"] = parse_float_list(args.entropy_coefs, "--entropy-coefs")
     options = _key_values(args.option, "--option")
@@ -331,9 +274,8 @@ def run(args) -> int:
         learners = sweep.grid(base, parse_seeds(args.seeds or "1"), **grid)
         if not grid:  # name the one condition by what applies to this env
             from sra.loop import cached_trainer
-            applies = {c.name for c in cached_trainer(config).curricula}
-            values = {"onset": args.onset} if "penalty" in applies else {}
-            learners.conditions[0]["name"] = sweep.condition_name({**values, "entropy_coef": args.entropy_coef})
+            values = {k: float(getattr(base, k)) for c in cached_trainer(config).curricula for k in c.names}
+            learners.conditions[0]["name"] = sweep.condition_name({**values, "entropy_coef": float(base.entropy_coef)})
         name = config.env
     run_dir = args.out or distributed.broadcast_text(os.path.join(  # process 0's clock names the run everywhere
         "runs", f"{name}-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}"))
@@ -487,9 +429,9 @@ def _finish(result: sweep.Result, analyse: Optional[Callable] = None, start_upda
             if stat.headline and stat.name in m:
                 a, b = first_last(m[stat.name])
                 print(f"{stat.label or stat.name}: first tenth of training {a:.4g} -> last tenth {b:.4g}")
-        if "goal_reachable_frac" in m:
-            (fa, fb), (ca, cb) = first_last(m["goal_reachable_frac"]), first_last(m["competence"])
-            print(f"goals within reach: first tenth {fa:.2f} -> last tenth {fb:.2f}; competence {ca:.2f} -> {cb:.2f}")
+        for c in cached_trainer(result.config).curricula:
+            for line in c.summary(m, first_last):
+                print(line)
     if result.run_dir:
         print(f"results in {result.run_dir}: config.json, metrics.npz (per learner), progress.csv, checkpoints/")
         if analyse is not None:
@@ -554,12 +496,7 @@ def describe_settings(config: Config, learners, learner_preset: str, budget_note
     ppo_traced = [f"{k}={_vals(np.unique(np.asarray(getattr(h, k))))}" for k in (
         "learning_rate", "clip_eps", "clip_eps_end", "entropy_coef", "entropy_coef_end", "gamma", "gae_lambda",
         "value_coef")]
-    curricula = ", ".join(c.name for c in trainer.curricula) or "none"
-    if "penalty" in curricula:
-        from sra.learners import fmt_steps
-        onsets = [fmt_steps(v) for v in np.unique(np.asarray(h.onset))]
-        curricula += (f" (movement penalty {_vals(np.unique(np.asarray(h.penalty)))} from learner step "
-                      f"{onsets[0] if len(onsets) == 1 else '{' + ', '.join(onsets) + '}'})")
+    curricula = ", ".join(f"{c.name} {c.describe(h)}".strip() for c in trainer.curricula) or "none"
     varied = sorted({k for c in learners.conditions for k in c if k not in ("name", "seeds")})
     overrides = f" + {dict(config.env_overrides)}" if config.env_overrides else ""
     blocks = [

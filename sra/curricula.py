@@ -19,6 +19,11 @@ whose learners may be evaluated on fixed goals has `evaluator(act, wrap_env)` (s
 `action_ranges = True` where it writes the `joint_range` input the `ActionRange` wrapper applies.
 `curricula_for(config, env)` builds the ones that apply: `PenaltyOnset` where the env takes a `penalty_coef`,
 `GoalCurriculum` (goal sampler + optional maturational clock) where `config.goals` names a sampler.
+
+A curriculum also owns its face on the command line (static functions; `sra.cli` names none of them):
+`add_flags(group)` adds its `train.py` flags, `from_flags(args)` says what they set (static Config fields, the base
+learner's traced fields, sweep axes), `describe(hyper)` its words in the printed settings, `summary(metrics, ...)`
+its lines at the end of a run, and `examples` / `integer_fields` feed `--help` and `--grid`.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import numpy as np
 from sra import goals as G
 from sra.config import Config, Hyper, fmt_steps
 from sra.envs.base import ATTEMPT_METRICS, LOOP, loop_inputs_of
+from sra.errors import UsageError, parse_float_list, step_count
 
 
 def last_decision_step(config: Config) -> int:
@@ -71,8 +77,39 @@ class Curriculum:
     names: Dict[str, Callable] = {}
     action_ranges = False
 
+    integer_fields: Tuple[str, ...] = ()
+    """Fields whose sweep values (`--grid FIELD=...`) are whole numbers (rounded when parsed)."""
+    examples: Tuple[str, ...] = ()
+    """`train.py` command lines for `--help` ("command   # what it does")."""
+
     def __init__(self, config: Config = None, env=None, num_envs: int = 0, after_reset: Callable = None):
         pass
+
+    # ------------------------------------------------------------------ its face on the command line
+    @staticmethod
+    def add_flags(group) -> None:
+        """Add its `train.py` flags to `group` (an argparse group of its own). A flag that a study's run may leave
+        alone defaults to None."""
+
+    @staticmethod
+    def from_flags(args) -> Dict[str, Dict[str, Any]]:
+        """What its flags (the parsed `args`) set: {"config": static Config fields, "hyper": the base learner's
+        traced fields the flags gave, "defaults": traced fields a command-line run starts from unless its study or
+        a flag says otherwise, "grid": sweep axes {field: values}}; a ValueError naming the value where one is not
+        valid. Every part may be left out."""
+        return {}
+
+    @staticmethod
+    def describe(hyper) -> str:
+        """A few words on its traced values in the printed settings (`hyper`: the learners' Hyper on the host),
+        after its name; "" for none."""
+        return ""
+
+    @staticmethod
+    def summary(metrics: Dict[str, np.ndarray], first_last: Callable) -> Tuple[str, ...]:
+        """Lines for the end of a run from its metrics ({name: [learners, updates]}); `first_last(x)` gives the
+        means over the first and the last tenth of the updates."""
+        return ()
 
     @staticmethod
     def applies(config: Config, env) -> bool:
@@ -112,6 +149,40 @@ class PenaltyOnset(Curriculum):
     """The fields every learner table (`Learners.table`, metrics.npz) holds, whether or not a run varies them."""
     names = {"onset": lambda v: f"onset {fmt_steps(v)}"}
     """How a condition's name shows a field's value (else `field=value`)."""
+    integer_fields = ("onset",)
+    examples = ("train.py --preset mlagents --steps 6e6 --seeds 5 --onset 4e5   # the paper's learner and budget",
+                "train.py --onsets 0,4e5,8e5,2e6 --seeds 3   # four onsets x 3 seeds, one program")
+
+    @staticmethod
+    def add_flags(group) -> None:
+        group.add_argument("--onset", type=step_count, default=None, help="learner step at which the movement "
+                           "penalty starts (lesson 2); default: the study's, else 400K, the paper's best condition")
+        group.add_argument("--onsets", default=None, help="sweeps: onsets as a list '0,4e5,8e5,2e6' or a range "
+                           "'START:STOP:STEP' (STOP excluded), e.g. 0:3000000:100000 (= --grid onset=...)")
+        group.add_argument("--penalty", type=float, default=None, help="movement-penalty coefficient in lesson 2 "
+                           "(default: the study's, else 1e-3)")
+        group.add_argument("--onset-gating", action="store_true", help="the onset as ML-Agents 0.17 applied it: "
+                           "the lesson changes only after 100 finished episodes, and each env takes the penalty at "
+                           "its next episode start")
+
+    @staticmethod
+    def from_flags(args) -> Dict[str, Dict[str, Any]]:
+        hyper = {} if args.onset is None else {"onset": float(args.onset)}
+        if args.onset_gating:
+            hyper["onset_gating"] = 1.0
+        if args.penalty is not None:
+            if not (np.isfinite(args.penalty) and args.penalty >= 0):
+                raise UsageError(f"--penalty must be a finite number >= 0, got {args.penalty!r}")
+            hyper["penalty"] = float(args.penalty)
+        grid = {"onset": parse_float_list(args.onsets, "--onsets", integer=True)} if args.onsets else {}
+        return {"defaults": {"onset": 400_000.0}, "hyper": hyper, "grid": grid}
+
+    @staticmethod
+    def describe(hyper) -> str:
+        onsets = [fmt_steps(v) for v in np.unique(np.asarray(hyper.onset))]
+        penalties = [f"{v:g}" for v in np.unique(np.asarray(hyper.penalty, np.float64))]
+        one = lambda vals: vals[0] if len(vals) == 1 else "{" + ", ".join(vals) + "}"  # noqa: E731
+        return f"(movement penalty {one(penalties)} from learner step {one(onsets)})"
 
     @staticmethod
     def applies(config: Config, env) -> bool:
@@ -212,6 +283,33 @@ class GoalCurriculum(Curriculum):
     metrics = ("goal_reachable_frac", "attempt_reachable_frac", "competence", "attempts", "attempts_dropped",
                "goal_leaves", "goal_splits", "goal_capacity_hits", "goal_points")
     maturation_metrics = ("psi", "competence_progress", "range_proximal", "range_distal")
+    examples = ("train.py --env goal_reacher --goals sagg   # goal-conditioned arm, SAGG-RIAC goals",
+                "train.py --env goal_reacher --goals sagg --maturation   # McSAGG: ranges open with progress")
+
+    @staticmethod
+    def add_flags(group) -> None:
+        group.add_argument("--goals", default=None, help="goal sampler for goal-conditioned envs (e.g. --env "
+                           f"goal_reacher), one of {' | '.join(G.sampler_names())} or switch. Built in: sagg and "
+                           "riac grow region trees, uniform draws over the goal box, fixed cycles the task's fixed "
+                           "targets, reachable is the oracle (uniform over the goals the body can reach); 'switch' "
+                           "lets each learner's traced Hyper.goal_sampler pick one of Config.switch_samplers (the "
+                           "sagg_reacher sweep uses it)")
+        group.add_argument("--maturation", action="store_true", help="McSAGG's maturational clock: joint command "
+                           "ranges open with competence progress, proximal before distal (needs --goals)")
+
+    @staticmethod
+    def from_flags(args) -> Dict[str, Dict[str, Any]]:
+        config = {"goals": args.goals} if args.goals is not None else {}
+        if args.maturation:
+            config["maturation"] = True
+        return {"config": config}
+
+    @staticmethod
+    def summary(metrics: Dict[str, np.ndarray], first_last: Callable) -> Tuple[str, ...]:
+        if "goal_reachable_frac" not in metrics:
+            return ()
+        (fa, fb), (ca, cb) = first_last(metrics["goal_reachable_frac"]), first_last(metrics["competence"])
+        return (f"goals within reach: first tenth {fa:.2f} -> last tenth {fb:.2f}; competence {ca:.2f} -> {cb:.2f}",)
 
     @staticmethod
     def applies(config: Config, env) -> bool:
@@ -381,6 +479,30 @@ def register_curriculum(cls) -> None:
     if any(c.name == cls.name for c in CURRICULA):
         raise ValueError(f"a curriculum named {cls.name!r} is registered already")
     CURRICULA.append(cls)
+
+
+def add_flags(parser) -> None:
+    """Every registered curriculum's `train.py` flags, each curriculum in an argparse group of its own."""
+    for cls in CURRICULA:
+        cls.add_flags(parser.add_argument_group(f"curriculum {cls.name!r} ({cls.__name__})"))
+
+
+def from_flags(args) -> Dict[str, Dict[str, Any]]:
+    """What every registered curriculum's flags set, merged: {"config", "defaults", "hyper", "grid": {...}}."""
+    out: Dict[str, Dict[str, Any]] = {"config": {}, "defaults": {}, "hyper": {}, "grid": {}}
+    for cls in CURRICULA:
+        for part, values in cls.from_flags(args).items():
+            out[part].update(values)
+    return out
+
+
+def integer_fields() -> Tuple[str, ...]:
+    """The traced fields whose sweep values are whole numbers, over every registered curriculum."""
+    return tuple(f for cls in CURRICULA for f in cls.integer_fields)
+
+
+def examples() -> Tuple[str, ...]:
+    return tuple(e for cls in CURRICULA for e in cls.examples)
 
 
 def curricula_for(config: Config, env, num_envs: int, after_reset: Callable) -> Tuple:

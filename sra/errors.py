@@ -1,11 +1,14 @@
-"""The one check behind every "unknown X ...; valid: ..." error (bad names fail with the names and what is valid), and
-the argument parser whose errors are one line (`OneLineParser`) and its `positive_int` type."""
+"""The one check behind every "unknown X ...; valid: ..." error (bad names fail with the names and what is valid), the
+argument parser whose errors are one line (`OneLineParser`), `UsageError` and the parsers of flag values every part
+of the command line shares (`positive_int`, `step_count`, `parse_float_list`), the curricula's own flags included."""
 
 from __future__ import annotations
 
 import argparse
 import difflib
 from typing import Iterable, List, Sequence
+
+import numpy as np
 
 
 def check_known(given: Iterable[str], valid: Iterable[str], what: str, where: str = "", valid_label: str = "valid") -> None:
@@ -59,3 +62,44 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
     return value
+
+
+class UsageError(ValueError):
+    """A command-line value that is not valid (an expected error: one line, exit status 2)."""
+
+
+def parse_float_list(text: str, flag: str, integer: bool = False) -> List[float]:
+    """'a,b,c' or 'START:STOP:STEP' (STOP excluded)."""
+    text = str(text).strip()
+    try:
+        if ":" in text:
+            parts = [float(t) for t in text.split(":")]
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, step = parts
+        else:
+            values = [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise UsageError(f"{flag} must be a list like 0,4e5,8e5 or a range START:STOP:STEP; got {text!r}") from None
+    if ":" in text:
+        if step <= 0 or stop <= start:
+            raise UsageError(f"{flag} range {text!r} needs STEP > 0 and STOP > START")
+        values = list(np.arange(start, stop, step))
+    if not values:
+        raise UsageError(f"{flag} is empty: {text!r}")
+    if any(v < 0 for v in values):
+        raise UsageError(f"{flag} values must be >= 0, got {text!r}")
+    if integer:
+        values = [float(int(round(v))) for v in values]
+    return values
+
+
+def step_count(text: str) -> int:
+    """An argparse `type` for learner-step counts: a non-negative integer, also written 6e6 or 4e5."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of steps: {text!r} (e.g. 6e6 or 400000)") from None
+    if value < 0 or value != int(value):
+        raise argparse.ArgumentTypeError(f"steps must be a non-negative integer, got {text!r}")
+    return int(value)

@@ -39,8 +39,9 @@ class Study:
     """Learner steps per learner unless `--steps` (or a learner preset's budget, when `--preset` is given)."""
     seeds: int = 5
     """Seeds per condition unless `--seeds`."""
-    penalty: Optional[float] = None
-    """The movement-penalty coefficient of lesson 2 (None: the flag's)."""
+    hyper: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    """Traced fields of the base learner the study fixes (any `Hyper` field: value), unless a flag says otherwise
+    (a flag the run was given wins; an axis of `grid` wins over both)."""
     config: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     """Static Config fields the study fixes (its env, its goal samplers)."""
     grid: Mapping[str, Sequence[float]] = dataclasses.field(default_factory=dict)

@@ -173,7 +173,7 @@ for _name, _ln in (("plasticity_sp", False), ("plasticity_ln", True)):
         preset="mlagents",  # the paper's learner
         steps=6_144_000,    # 300 updates of 20,480 steps: the analysis' 5-6M window
         seeds=20,
-        penalty=1e-3,
+        hyper={"penalty": 1e-3},
         config={"env": "sequential_reacher", "env_preset": "unity", "layer_norm": _ln, "shrink_perturb": True},
         conditions=_learners_for(_name),
         options=_OPTIONS,

@@ -473,7 +473,7 @@ STUDY = register(Study(
     preset="brax",      # the walker's registered learner (sra/envs/__init__.py) ...
     steps=STEPS,
     seeds=SEEDS,
-    penalty=PENALTY,
+    hyper={"penalty": PENALTY},
     config={"env": "walker", "rollout_length": 256,  # ... with its 256-decision rollouts
             "env_overrides": (("energy_penalty", True),)},
     grid={"onset": ONSETS, "entropy_coef": BETAS},

@@ -1,8 +1,8 @@
 """The core names no task: the training loop, the learner table, the compiled programs, the host loop, play and
 render, checkpoints, logs and processes hold no curriculum's, metric's or task's word in their code (docstrings and
 comments may explain what plugs in). The words belong to the envs (sra/envs), the curricula (sra/curricula.py), the
-samplers (sra/goals) and the studies (sweeps/). Open work: sra/cli.py still defines --onset, --penalty, --goals and
---maturation itself, and `sra.study.Study` has a `penalty` field; they are not in CORE yet."""
+samplers (sra/goals) and the studies (sweeps/); the command line's task flags (--onset, --goals, ...) are the curricula's
+own (`Curriculum.add_flags`), and a study fixes task values through `Study.hyper`."""
 
 import ast
 import io
@@ -13,7 +13,8 @@ import tokenize
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CORE = ("loop", "learners", "programs", "sweep", "agent", "render", "checkpoint", "runlog", "launch", "distributed")
+CORE = ("loop", "learners", "programs", "sweep", "agent", "render", "checkpoint", "runlog", "launch", "distributed",
+        "cli", "study", "errors")
 TASK_WORDS = re.compile(r"\b(onset\w*|penalty\w*|touch\w*|goals?|goal_\w+|maturation\w*|mat_\w+|lesson\w*|isi(?:_\w+)?|"
                         r"reacher|walker)\b", re.IGNORECASE)
 
@@ -39,5 +40,25 @@ def test_core_module_names_no_task(module):
 def test_the_check_finds_task_words_where_they_are():
     assert task_words("x = state.info['touched']\ndef f(onset):\n    '''the onset'''\n    return onset\n") == [
         (1, "'touched'"), (2, "onset"), (4, "onset")]
-    with open(os.path.join(ROOT, "sra", "cli.py")) as f:
-        assert any(tok == '"--onset"' for _, tok in task_words(f.read()))  # the open work the docstring names
+    with open(os.path.join(ROOT, "sra", "curricula.py")) as f:
+        assert any(tok == '"--onset"' for _, tok in task_words(f.read()))  # the flag lives with its curriculum
+
+
+def test_the_curricula_own_their_flags():
+    """Every task flag train.py has comes from a registered curriculum's `add_flags`, and the flags still parse to
+    what they set."""
+    import argparse
+
+    from sra import cli, curricula
+    own = argparse.ArgumentParser()
+    curricula.add_flags(own)
+    mine = {s for a in own._actions for s in a.option_strings} - {"-h", "--help"}
+    assert {"--onset", "--onsets", "--penalty", "--onset-gating", "--goals", "--maturation"} <= mine
+    flags = {s for a in cli.parser()._actions for s in a.option_strings}
+    assert mine <= flags
+    args = cli.parser().parse_args(["--onset", "8e5", "--penalty", "0.004", "--goals", "sagg", "--onsets", "0,1.5"])
+    got = curricula.from_flags(args)
+    assert got["hyper"] == {"onset": 800_000.0, "penalty": 0.004} and got["config"] == {"goals": "sagg"}
+    assert got["grid"] == {"onset": [0.0, 2.0]} and got["defaults"] == {"onset": 400_000.0}
+    with pytest.raises(ValueError, match="--penalty must be a finite number >= 0, got -1.0"):
+        curricula.from_flags(cli.parser().parse_args(["--penalty", "-1"]))

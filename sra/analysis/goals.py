@@ -300,8 +300,11 @@ def results_lines(spec, metrics, names, groups, eval_line, full_steps: int, full
         lines.append(eval_line(first, last))
     lines += list(extra)
     seeds = min(int(m.sum()) for m in groups.values())
-    if seeds < full_seeds or int(spec["steps"]) < full_steps:
-        lines += ["", f"With {seeds} seed(s) per condition and {int(spec['steps']):,} steps this is a smoke test of "
+    planned = int(spec["steps"])
+    reached = int(np.nanmax(metrics["learner_steps"])) if "learner_steps" in metrics else planned  # a stopped run
+    steps = f"{reached:,} steps" + (f" (of {planned:,} planned: the run stopped early)" if reached < planned else "")
+    if seeds < full_seeds or reached < full_steps:
+        lines += ["", f"With {seeds} seed(s) per condition and {steps} this is a smoke test of "
                   "the pipeline, not evidence either way: the claims need the full budget and seeds."]
     return lines
 

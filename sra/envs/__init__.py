@@ -13,12 +13,26 @@ _REGISTRY: Dict[str, Tuple[Callable, type, dict]] = {}
 _LEARNER: Dict[str, dict] = {}
 
 
-def register(name: str, env_cls: Callable, config_cls: type, presets: dict, learner: Optional[dict] = None) -> None:
+_NOTES: Dict[str, dict] = {}
+
+
+def register(name: str, env_cls: Callable, config_cls: type, presets: dict, learner: Optional[dict] = None,
+             preset_notes: Optional[dict] = None) -> None:
     """Add an env: its class, its config dataclass, its presets {name: field values} (one called 'paper' is the
-    default) and the learner defaults it trains with (`learner`: a learner preset under 'preset' and Config
-    fields, used when the command line does not say otherwise)."""
+    default), the learner defaults it trains with (`learner`: a learner preset under 'preset' and Config
+    fields, used when the command line does not say otherwise) and a few words per preset for `--help`
+    (`preset_notes`, optional)."""
     _REGISTRY[name] = (env_cls, config_cls, presets)
     _LEARNER[name] = dict(learner or {})
+    _NOTES[name] = dict(preset_notes or {})
+
+
+def describe_presets() -> str:
+    """Every env's presets, with their notes: 'env: preset (note), preset; env: ...' (for `--help`)."""
+    def one(name):
+        notes = _NOTES.get(name, {})
+        return ", ".join(f"{p} ({notes[p]})" if p in notes else p for p in _REGISTRY[name][2])
+    return "; ".join(f"{name}: {one(name)}" for name in names())
 
 
 def learner_defaults(name: str) -> dict:
@@ -31,7 +45,8 @@ def learner_defaults(name: str) -> dict:
 # The paper's task learns on the CPU-sized budget; the goal-conditioned arm and the walker learn with brax's PPO
 # conventions and 256-decision rollouts (results/goal_reacher_diagnosis: ML-Agents' clip(±3)/3 actions leave the
 # arm at 1.6 % held-out success after 3M steps, tanh actions reach 59-84 %; results/walker_cpu).
-register("sequential_reacher", reacher.SequentialReacher, reacher.ReacherConfig, reacher.PRESETS, {"preset": "cpu"})
+register("sequential_reacher", reacher.SequentialReacher, reacher.ReacherConfig, reacher.PRESETS, {"preset": "cpu"},
+         reacher.PRESET_NOTES)
 register("goal_reacher", goal_reacher.GoalReacher, goal_reacher.GoalReacherConfig, goal_reacher.PRESETS,
          {"preset": "brax", "rollout_length": 256})
 register("walker", walker.Walker, walker.WalkerConfig, walker.PRESETS, {"preset": "brax", "rollout_length": 256})

@@ -226,6 +226,13 @@ PRESETS = {
   carry-over), kept for comparison: ~13 touches per episode where the paper had ~1.
 Run directories written before the presets were renamed load with their old values (`LEGACY_PRESETS`)."""
 
+PRESET_NOTES = {
+    "paper": "the paper's text in the original's units: ISI 250 frames = 4167 physics steps",
+    "unity": "the public code: ISI 833, constant hand observation",
+    "realtime": "ISI 250 physics steps, sra's values before 2026-12-15",
+}
+"""One line per preset for `train.py --help`."""
+
 LEGACY_PRESETS = {
     "paper": ("realtime", ()),
     "unity": ("realtime", (("isi", 42), ("move_penalty_per", "physics_step"))),
