@@ -263,3 +263,46 @@ def test_bad_config_raises_one_line(field, value, message):
         dataclasses.replace(CFG, **{field: value})
     assert "\n" not in str(err.value) and str(err.value).startswith(f"AlpGmmConfig.{field}=")
     assert CFG.validate() is None
+
+
+# ------------------------------------------------------------------------------------------------ float32 numerics
+def test_psd_cholesky_is_the_plain_factor_where_that_works_and_finite_where_it_does_not():
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(5, 4, 4)).astype(np.float32)
+    pd = jnp.asarray(a @ np.swapaxes(a, 1, 2) + np.eye(4, dtype=np.float32))
+    np.testing.assert_array_equal(np.asarray(A.psd_cholesky(pd)), np.asarray(jnp.linalg.cholesky(pd)))
+    # Variance ~50 in three directions and, in a fourth, a hair below 0: what float32 rounding (~1e-7 x 50 per
+    # entry) makes of a covariance whose fourth variance is reg_covar (1e-6). The plain factor is NaN.
+    q, _ = np.linalg.qr(rng.normal(size=(4, 4)))
+    flat = jnp.asarray((q * np.array([80.0, 60.0, 40.0, -1e-4])) @ q.T, jnp.float32)
+    assert not np.isfinite(np.asarray(jnp.linalg.cholesky(flat))).all()
+    chol = np.asarray(A.psd_cholesky(flat), np.float64)
+    assert np.isfinite(chol).all()
+    np.testing.assert_allclose(chol @ chol.T, np.asarray(flat, np.float64), atol=2e-3)
+
+
+def test_a_window_squeezed_onto_faces_and_arcs_never_gives_nan_goals():
+    """The goal box of the arm, with goals piled on its faces (clipped draws) and on an arc: the window's
+    components lie on planes and lines, where float32 covariances stop being positive definite. Before
+    `psd_cholesky` the mixture went NaN within 1,200 attempts for 4 of these 10 seeds (3 of them below), and every
+    goal sampled from it was NaN: a learner's observations, then its PPO loss (issue 22's GPU run, ALP-GMM seed 4,
+    update 440)."""
+    cfg = A.AlpGmmConfig()
+    lo, hi = np.array([-16.0, -16.0, -20.0]), np.array([16.0, 16.0, 4.0])
+    upd, draw = jax.jit(A.update), jax.jit(A.sample, static_argnums=2)
+    for seed in (0, 4, 5):
+        rng = np.random.default_rng(seed)
+        n = 1200
+        g = rng.uniform(lo, hi, (n, 3)).astype(np.float32)
+        g[rng.random(n) < 0.6, 2] = 4.0
+        g[rng.random(n) < 0.4, 0] = 16.0
+        t, arc = rng.uniform(0, 2 * np.pi, n), rng.random(n) < 0.5
+        g[arc] = np.stack([12 * np.cos(t[arc]), 12 * np.sin(t[arc]), np.full(arc.sum(), -3.0)], -1)
+        c = (-rng.random(n) * 0.01 - 0.9).astype(np.float32)
+        state = A.init(cfg, lo, hi)
+        for i in range(0, 780, 60):
+            state = upd(state, jnp.asarray(g[i:i + 60]), jnp.asarray(c[i:i + 60]))
+            goals = np.asarray(draw(jax.random.PRNGKey(i), state, 256))
+            assert np.isfinite(goals).all() and (goals >= lo - 1e-6).all() and (goals <= hi + 1e-6).all(), (seed, i)
+        assert all(np.isfinite(np.asarray(x)).all() for x in (state.weights, state.means, state.covs)), seed
+        assert int(state.n_fits) > 0

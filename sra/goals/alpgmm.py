@@ -211,10 +211,32 @@ def alp(state: AlpGmmState, goals, competences, valid=None) -> jax.Array:
 # ------------------------------------------------------------------------------------------------ EM
 
 
+JITTER = 1e-5
+"""Where a covariance is not positive definite in float32, `psd_cholesky` adds this × its mean variance to its
+diagonal (≈ 100 float32 ulps of the matrix's scale) and tries again."""
+
+
+def psd_cholesky(covs) -> jax.Array:
+    """[..., P, P] Cholesky factors of covariances that are positive semi-definite in exact arithmetic but may not
+    be in float32: a component squeezed onto a plane or a line of goals (draws clipped to a face of the box, an
+    arm's arc) has a direction of variance ~reg_covar beside directions of variance ~100, where float32's
+    rounding (~1e-7 × 100) exceeds reg_covar and the plain factorisation returns NaN (sklearn, in float64, never
+    sees it). Symmetrised first; where the factor is not finite, again with `JITTER` × the mean variance on the
+    diagonal; where even that fails, the diagonal's square roots."""
+    covs = 0.5 * (covs + jnp.swapaxes(covs, -1, -2))
+    eye = jnp.eye(covs.shape[-1], dtype=covs.dtype)
+    finite = lambda l: jnp.all(jnp.isfinite(l), axis=(-2, -1), keepdims=True)  # noqa: E731
+    chol = jnp.linalg.cholesky(covs)
+    scale = jnp.trace(covs, axis1=-2, axis2=-1)[..., None, None] / covs.shape[-1]
+    jittered = jnp.linalg.cholesky(covs + JITTER * jnp.abs(scale) * eye)
+    diagonal = jnp.sqrt(jnp.maximum(jnp.diagonal(covs, axis1=-2, axis2=-1), jnp.finfo(covs.dtype).tiny))[..., None] * eye
+    return jnp.where(finite(chol), chol, jnp.where(finite(jittered), jittered, diagonal))
+
+
 def _log_gauss(x, gmm: Gmm) -> jax.Array:
     """[W, K] log N(x_i | mean_k, cov_k)."""
     p = x.shape[-1]
-    chol = jnp.linalg.cholesky(gmm.covs)  # [K, P, P]
+    chol = psd_cholesky(gmm.covs)  # [K, P, P]
 
     def one(mean, l):
         z = solve_triangular(l, (x - mean).T, lower=True)  # [P, W]
@@ -347,7 +369,7 @@ def update(state: AlpGmmState, goals, competences, params=None, valid=None) -> A
 def component_probabilities(state: AlpGmmState) -> jax.Array:
     """[K] probability of each component: ∝ the ALP coordinate of its mean (clipped at 0), uniform if all are 0
     (TeachMyAgent's `proportional_choice`)."""
-    a = jnp.maximum(state.means[:, -1], 0.0)
+    a = jnp.maximum(jnp.where(jnp.isfinite(state.means[:, -1]), state.means[:, -1], 0.0), 0.0)
     total = a.sum()
     return jnp.where(total > 0, a / jnp.where(total > 0, total, 1.0), 1.0 / a.shape[0])
 
@@ -359,17 +381,19 @@ def uses_mixture(state: AlpGmmState) -> jax.Array:
 
 def sample(key, state: AlpGmmState, n: int, params=None) -> jax.Array:
     """[n, D] goals: uniform in the box with probability `random_ratio` (always before the bootstrap), else from
-    a component chosen by `component_probabilities`, its goal marginal, clipped to the box. `n` is static."""
+    a component chosen by `component_probabilities`, its goal marginal, clipped to the box (uniform instead where a
+    draw is not finite). `n` is static."""
     cfg = state.config
     d = state.lower.shape[0]
     k_mix, k_comp, k_normal, k_box = jax.random.split(key, 4)
     comp = jax.random.categorical(k_comp, jnp.log(component_probabilities(state)), shape=(n,))
-    chol = jnp.linalg.cholesky(state.covs[:, :d, :d])  # [K, D, D]: the goal marginal
+    chol = psd_cholesky(state.covs[:, :d, :d])  # [K, D, D]: the goal marginal
     z = jax.random.normal(k_normal, (n, d), state.lower.dtype)
     drawn = state.means[comp, :d] + jnp.einsum("nij,nj->ni", chol[comp], z)
     drawn = jnp.clip(drawn, state.lower, state.upper)
     uniform = state.lower + jax.random.uniform(k_box, (n, d), state.lower.dtype) * (state.upper - state.lower)
     random = (jax.random.uniform(k_mix, (n,)) < cfg.random_ratio) | ~uses_mixture(state)
+    random = random | ~jnp.all(jnp.isfinite(drawn), -1)  # never a NaN goal, whatever the mixture holds
     return jnp.where(random[:, None], uniform, drawn)
 
 
