@@ -284,44 +284,13 @@ class Hyper:
     perturb: jax.Array = 0.0
     """Config.shrink_perturb only: the scale, >= 0, of a fresh initialisation of the networks added to their
     kernels after each update (Ash & Adams 2020 ran 0.1 once per round)."""
-    onset: jax.Array = 0.0
-    """Learner step at which lesson 2 (the movement penalty) starts."""
-    penalty: jax.Array = 0.001
-    """Movement-penalty coefficient in lesson 2."""
-    onset_gating: jax.Array = 0.0
-    """1: the onset as ML-Agents 0.17 applied its curriculum (`measure: progress`, `min_lesson_length`): lesson 2
-    starts only once `min_lesson_length` episodes have finished, and each env picks the penalty up at its next
-    episode start (sra.loop). 0: every env from the exact learner step `onset` on."""
-    min_lesson_length: jax.Array = 100.0
-    """Finished episodes (of all the learner's envs) before a lesson can change [code: Reacher.yaml 100]."""
-    # Goal sampler (Config.goals != 'none'); sra.goals.SaggParams.
-    goal_sampler: jax.Array = 0.0
-    """goals='switch' only: which sampler this learner uses, an index into `Config.switch_samplers` (by default 0
-    sagg, 1 uniform, 2 fixed)."""
-    goal_p_mode1: jax.Array = 0.7
-    """SAGG mode 1: a region by interest, a uniform goal in it [spec: 0.7]."""
-    goal_p_mode2: jax.Array = 0.2
-    """SAGG mode 2: a uniform goal in the whole box [spec: 0.2]."""
-    goal_p_mode3: jax.Array = 0.1
-    """SAGG mode 3: a region by interest, a goal near its lowest-competence outcome [spec: 0.1]."""
-    goal_sigma: jax.Array = 0.1
-    """Mode 3's sigma as a fraction of the box's range [spec: 0.1]."""
-    # Maturational clock (Config.maturation); sra.curricula.maturation_params.
-    maturation: jax.Array = 1.0
-    """1: the clock limits this learner's joint ranges; 0: the clock runs but every joint keeps its full range
-    (so McSAGG and SAGG learners share one program)."""
-    mat_psi0: jax.Array = 0.1
-    """psi at birth."""
-    mat_lam: jax.Array = 1.0
-    """lambda: psi grows by min(maxinc, lambda x competence progress) per update while the progress is > 0."""
-    mat_maxinc: jax.Array = 0.01
-    """Largest growth of psi per update."""
-    mat_rate_proximal: jax.Array = 2.0
-    """Proximo-distal opening rates: r_i(psi) = clip(k_i psi, r_min, 1), k_proximal > k_distal (the arm's
-    shoulder and elbow, the walker's hips and knees)."""
-    mat_rate_distal: jax.Array = 1.0
-    mat_r_min: jax.Array = 0.0
-    """Smallest command range of any joint (fraction of the full range)."""
+    curricula: Dict[str, Dict[str, jax.Array]] = struct.field(default_factory=dict)
+    """Each registered curriculum's traced parameters under its name, e.g. `{"penalty": {"onset": ..., "penalty":
+    ...}, "goals": {"goal_sampler": ..., ...}}`: a curriculum declares its own (`sra.curricula.Curriculum.params`,
+    names and defaults) and reads them from here. Every learner carries every registered curriculum's, so the
+    learners of a program share one structure; where a curriculum does not apply to a run they change nothing.
+    Outside the program they go by their own names, as if flat: `Hyper.create(onset=4e5)`, `h.replace(onset=...)`,
+    `h.onset`, a sweep axis `onset`, the learner table's and config.json's columns."""
     env: Dict[str, jax.Array] = struct.field(default_factory=dict)
     """This learner's values of the env's traced fields (e.g. the reacher's `TRACED_PARAMS`: isi, hand_obs, ...),
     encoded as numbers by the env's `encode_params`; empty = the static env config's values. All learners of a
@@ -329,17 +298,79 @@ class Hyper:
 
     @classmethod
     def create(cls, **kwargs) -> "Hyper":
+        """Every field at its default (the learner's and every registered curriculum's), then `kwargs` by name."""
         kwargs = {HYPER_ALIASES.get(k, k): v for k, v in kwargs.items()}
-        check_known(kwargs, (f.name for f in dataclasses.fields(cls)), "Hyper field(s)")
+        check_known(kwargs, scalar_fields() + ("env",), "Hyper field(s)")
         env = {k: jnp.asarray(v, jnp.float32) for k, v in dict(kwargs.pop("env", None) or {}).items()}
-        values = {f.name: f.default for f in dataclasses.fields(cls) if f.name != "env"}
-        values.update(kwargs)
-        return cls(env=env, **{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
+        values = {f.name: f.default for f in dataclasses.fields(cls) if f.name not in _NESTED}
+        curricula = {owner: dict(params) for owner, params in curriculum_params().items()}
+        for k, v in kwargs.items():
+            (curricula[PARAM_OWNER[k]] if k in PARAM_OWNER else values)[k] = v
+        f32 = lambda d: {k: jnp.asarray(v, jnp.float32) for k, v in d.items()}  # noqa: E731
+        return cls(env=env, curricula={o: f32(p) for o, p in curricula.items()}, **f32(values))
+
+    def __getattr__(self, name: str):
+        # A curriculum's parameter by its own name (only reached where no field has the name).
+        owner = PARAM_OWNER.get(name)
+        nested = self.__dict__.get("curricula")
+        if owner is not None and nested is not None and owner in nested:
+            return nested[owner][name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def flat(self) -> Dict[str, Any]:
+        """{name: value} of every scalar field, the curricula's parameters by their own names."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in _NESTED}
+        for params in self.curricula.values():
+            out.update(params)
+        return out
 
     def to_json(self) -> Dict[str, Any]:
-        out = {name: jax.device_get(getattr(self, name)).tolist() for name in scalar_fields()}
+        """Flat, one list per field name (the curricula's parameters too), as config.json has always held it."""
+        out = {name: jax.device_get(v).tolist() for name, v in self.flat().items()}
         out["env"] = {k: jax.device_get(v).tolist() for k, v in self.env.items()}
         return out
+
+
+def _replace(self: Hyper, **updates) -> Hyper:
+    """`dataclasses.replace`, where a curriculum's parameter is named as if it were a field."""
+    nested = {owner: dict(params) for owner, params in self.curricula.items()}
+    plain = {}
+    for k, v in updates.items():
+        owner = PARAM_OWNER.get(k)
+        if owner is not None and owner in nested and "curricula" not in updates:
+            nested[owner][k] = v
+        else:
+            plain[k] = v
+    if "curricula" not in plain:
+        plain["curricula"] = nested
+    return dataclasses.replace(self, **plain)
+
+
+Hyper.replace = _replace  # flax.struct sets its own `replace` on the class; this one knows the nesting
+_NESTED = ("curricula", "env")
+
+CURRICULUM_PARAMS: Dict[str, Dict[str, float]] = {}
+"""curriculum name -> {its traced parameter: default} (`register_params`; sra.curricula registers its own)."""
+PARAM_OWNER: Dict[str, str] = {}
+"""traced parameter name -> the curriculum that owns it."""
+
+
+def register_params(owner: str, params: Dict[str, float]) -> None:
+    """Declare a curriculum's traced parameters (names and defaults); every Hyper built afterwards carries them
+    under `Hyper.curricula[owner]`. A name may have one owner and must not be a learner field."""
+    learner = {f.name for f in dataclasses.fields(Hyper)}
+    for name in params:
+        if name in learner or PARAM_OWNER.get(name, owner) != owner:
+            raise ValueError(f"Hyper parameter {name!r} of curriculum {owner!r} is taken by "
+                             f"{PARAM_OWNER.get(name, 'the learner')!r}")
+    CURRICULUM_PARAMS[owner] = {k: float(v) for k, v in params.items()}
+    PARAM_OWNER.update({k: owner for k in params})
+
+
+def curriculum_params() -> Dict[str, Dict[str, float]]:
+    """The registered curricula's parameters (importing sra.curricula registers the built-in ones)."""
+    import sra.curricula  # noqa: F401  (registers PenaltyOnset's and GoalCurriculum's)
+    return CURRICULUM_PARAMS
 
 
 HYPER_ALIASES = {"entropy": "entropy_coef", "entropy_end": "entropy_coef_end",
@@ -348,8 +379,9 @@ HYPER_ALIASES = {"entropy": "entropy_coef", "entropy_end": "entropy_coef_end",
 
 
 def scalar_fields() -> Tuple[str, ...]:
-    """Hyper's float fields (every field but the `env` dict)."""
-    return tuple(f.name for f in dataclasses.fields(Hyper) if f.name != "env")
+    """Hyper's float values by name: the learner's fields, then every registered curriculum's parameters."""
+    learner = tuple(f.name for f in dataclasses.fields(Hyper) if f.name not in _NESTED)
+    return learner + tuple(k for params in curriculum_params().values() for k in params)
 
 
 # Presets: (Config overrides, Hyper overrides).

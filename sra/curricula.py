@@ -36,7 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from sra import goals as G
-from sra.config import Config, Hyper, fmt_steps
+from sra.config import Config, Hyper, fmt_steps, register_params
 from sra.envs.base import ATTEMPT_METRICS, LOOP, loop_inputs_of
 from sra.errors import UsageError, parse_float_list, step_count
 
@@ -46,33 +46,37 @@ def last_decision_step(config: Config) -> int:
     return config.num_updates * config.buffer_size - config.num_envs
 
 
-def penalty_coefficients(current: jax.Array, starting: jax.Array, steps, episodes, hyper: Hyper) -> jax.Array:
+def penalty_coefficients(current: jax.Array, starting: jax.Array, steps, episodes, p: Dict[str, jax.Array]) -> jax.Array:
     """[num_envs] movement-penalty coefficients for the next decision (the curriculum's lesson 2), from each env's
     `current` coefficient, whether it is at an episode's first decision (`starting`), the learner's step count and
-    its finished episodes.
+    its finished episodes; `p`: the curriculum's parameters (`hyper.curricula["penalty"]`).
 
-    hyper.onset_gating = 0: every env has `hyper.penalty` from learner step `hyper.onset` on. 1: as ML-Agents 0.17
-    applied its curriculum: the lesson changes only once `hyper.min_lesson_length` episodes have finished (and the
+    onset_gating = 0: every env has `penalty` from learner step `onset` on. 1: as ML-Agents 0.17
+    applied its curriculum: the lesson changes only once `min_lesson_length` episodes have finished (and the
     onset is reached), and each env reads the new value at its next episode start (`OnEpisodeBegin` ->
     `SetResetParameters` in the original). ML-Agents 0.17 forced that start at once (its trainer controller resets
     every env on a lesson change: `reset_env_if_ready` -> `end_trainer_episodes`); with all envs' episodes aligned,
     as here, the two coincide whenever the change falls on an episode boundary (any onset that is a multiple of
     num_envs x episode length, e.g. all the paper's)."""
-    on = steps >= hyper.onset
-    gated = hyper.onset_gating > 0.5
-    on = on & (~gated | (episodes >= hyper.min_lesson_length))
-    target = jnp.broadcast_to(jnp.where(on, hyper.penalty, 0.0).astype(jnp.float32), current.shape)
+    on = steps >= p["onset"]
+    gated = p["onset_gating"] > 0.5
+    on = on & (~gated | (episodes >= p["min_lesson_length"]))
+    target = jnp.broadcast_to(jnp.where(on, p["penalty"], 0.0).astype(jnp.float32), current.shape)
     return jnp.where(gated & ~starting, current, target)
 
 
 class Curriculum:
     """What a registered curriculum does where it says nothing else: no state, no plan, no record, no inputs after
-    training, no joint ranges; every field it reads matters as it is; subclasses set `name`, `metrics`, `fields`,
+    training, no joint ranges; every field it reads matters as it is; subclasses set `name`, `metrics`, `params`,
     `applies` and the functions they need (`register_curriculum` lists them all)."""
 
     name = ""
     metrics: Tuple[str, ...] = ()
+    params: Dict[str, Tuple[float, str]] = {}
+    """Its traced parameters: {name: (default, what it does)}, carried by every learner under
+    `Hyper.curricula[self.name]` (`register_curriculum` declares them to `sra.config`)."""
     fields: Tuple[str, ...] = ()
+    """The traced parameters it reads: its `params` (`register_curriculum` sets it)."""
     columns: Tuple[str, ...] = ()
     names: Dict[str, Callable] = {}
     action_ranges = False
@@ -143,8 +147,16 @@ class PenaltyOnset(Curriculum):
 
     name = "penalty"
     metrics = ("penalty_coef", "lesson")
-    fields = ("onset", "onset_gating", "min_lesson_length", "penalty")
-    """The `Hyper` fields it reads (where it does not apply to a run they change nothing)."""
+    params = {
+        "onset": (0.0, "Learner step at which lesson 2 (the movement penalty) starts."),
+        "penalty": (0.001, "Movement-penalty coefficient in lesson 2."),
+        "onset_gating": (0.0, "1: the onset as ML-Agents 0.17 applied its curriculum (`measure: progress`, "
+                              "`min_lesson_length`): lesson 2 starts only once `min_lesson_length` episodes have "
+                              "finished, and each env picks the penalty up at its next episode start. 0: every env "
+                              "from the exact learner step `onset` on."),
+        "min_lesson_length": (100.0, "Finished episodes (of all the learner's envs) before a lesson can change "
+                                     "[code: Reacher.yaml 100]."),
+    }
     columns = ("onset", "penalty")
     """The fields every learner table (`Learners.table`, metrics.npz) holds, whether or not a run varies them."""
     names = {"onset": lambda v: f"onset {fmt_steps(v)}"}
@@ -222,20 +234,22 @@ class PenaltyOnset(Curriculum):
     def before_step(self, state, plan, x, env_state, ctx, hyper: Hyper) -> Dict[str, jax.Array]:
         starting = env_state.info["episode"]["length"] == 0  # EpisodeStats: no decision taken in this episode
         current = env_state.info[LOOP]["penalty_coef"]
-        return {"penalty_coef": penalty_coefficients(current, starting, ctx["steps"], ctx["episodes"], hyper)}
+        return {"penalty_coef": penalty_coefficients(current, starting, ctx["steps"], ctx["episodes"],
+                                                     hyper.curricula[self.name])}
 
     def inputs_at(self, state, env_state, train_state, hyper: Hyper) -> Dict[str, jax.Array]:
         # Every env at an episode start, so the gated lesson is read as a new episode would read it.
         current = env_state.info[LOOP]["penalty_coef"]
         return {"penalty_coef": penalty_coefficients(current, jnp.ones(current.shape, bool), train_state.learner_steps,
-                                                     train_state.episodes, hyper)}
+                                                     train_state.episodes, hyper.curricula[self.name])}
 
     def after_rollout(self, state, traj, plan, ctx, hyper: Hyper):
         # With the ML-Agents gating the lesson is per env: the share whose last decision carried the penalty.
+        p = hyper.curricula[self.name]
         gated_share = (traj["written"]["penalty_coef"][-1] > 0).mean()
-        lesson = jnp.where((hyper.onset_gating > 0.5) & (hyper.penalty > 0), gated_share,
-                           (ctx["steps"] >= hyper.onset).astype(jnp.float32))
-        return state, {"penalty_coef": lesson * hyper.penalty, "lesson": lesson + 1.0}
+        lesson = jnp.where((p["onset_gating"] > 0.5) & (p["penalty"] > 0), gated_share,
+                           (ctx["steps"] >= p["onset"]).astype(jnp.float32))
+        return state, {"penalty_coef": lesson * p["penalty"], "lesson": lesson + 1.0}
 
 
 class GoalState(NamedTuple):
@@ -244,20 +258,21 @@ class GoalState(NamedTuple):
 
 
 def sampler_params(hyper: Hyper) -> G.SaggParams:
-    return G.SaggParams(hyper.goal_p_mode1, hyper.goal_p_mode2, hyper.goal_p_mode3, hyper.goal_sigma)
+    p = hyper.curricula["goals"]
+    return G.SaggParams(p["goal_p_mode1"], p["goal_p_mode2"], p["goal_p_mode3"], p["goal_sigma"])
 
 
 def maturation_params(hyper: Hyper) -> G.MaturationParams:
-    return G.MaturationParams(rates=jnp.stack([hyper.mat_rate_proximal, hyper.mat_rate_distal], -1),
-                              r_min=hyper.mat_r_min, psi0=hyper.mat_psi0, lam=hyper.mat_lam,
-                              maxinc=hyper.mat_maxinc)
+    p = hyper.curricula["goals"]
+    return G.MaturationParams(rates=jnp.stack([p["mat_rate_proximal"], p["mat_rate_distal"]], -1),
+                              r_min=p["mat_r_min"], psi0=p["mat_psi0"], lam=p["mat_lam"], maxinc=p["mat_maxinc"])
 
 
 def joint_range(mat: G.MaturationState, hyper: Hyper) -> jax.Array:
-    """[2] command ranges (proximal, distal) at the clock's ψ; full where `hyper.maturation` is 0."""
+    """[2] command ranges (proximal, distal) at the clock's ψ; full where the learner's `maturation` is 0."""
     p = maturation_params(hyper)
     r = G.joint_ranges(mat.psi, p.rates, p.r_min)
-    return jnp.where(hyper.maturation > 0.5, r, jnp.ones_like(r))
+    return jnp.where(hyper.curricula["goals"]["maturation"] > 0.5, r, jnp.ones_like(r))
 
 
 class GoalCurriculum(Curriculum):
@@ -278,8 +293,26 @@ class GoalCurriculum(Curriculum):
     clock still runs."""
 
     name = "goals"
-    fields = ("goal_sampler", "goal_p_mode1", "goal_p_mode2", "goal_p_mode3", "goal_sigma", "maturation",
-              "mat_psi0", "mat_lam", "mat_maxinc", "mat_rate_proximal", "mat_rate_distal", "mat_r_min")
+    params = {
+        "goal_sampler": (0.0, "goals='switch' only: which sampler this learner uses, an index into "
+                              "`Config.switch_samplers` (by default 0 sagg, 1 uniform, 2 fixed)."),
+        "goal_p_mode1": (0.7, "SAGG mode 1: a region by interest, a uniform goal in it [spec: 0.7]."),
+        "goal_p_mode2": (0.2, "SAGG mode 2: a uniform goal in the whole box [spec: 0.2]."),
+        "goal_p_mode3": (0.1, "SAGG mode 3: a region by interest, a goal near its lowest-competence outcome "
+                              "[spec: 0.1]."),
+        "goal_sigma": (0.1, "Mode 3's sigma as a fraction of the box's range [spec: 0.1]."),
+        "maturation": (1.0, "With Config.maturation, 1: the clock limits this learner's joint ranges; 0: the clock "
+                            "runs but every joint keeps its full range (so McSAGG and SAGG learners share one "
+                            "program)."),
+        "mat_psi0": (0.1, "The maturational clock's psi at birth."),
+        "mat_lam": (1.0, "lambda: psi grows by min(maxinc, lambda x competence progress) per update while the "
+                         "progress is > 0."),
+        "mat_maxinc": (0.01, "Largest growth of psi per update."),
+        "mat_rate_proximal": (2.0, "Proximo-distal opening rates: r_i(psi) = clip(k_i psi, r_min, 1), k_proximal "
+                                   "> k_distal (the arm's shoulder and elbow, the walker's hips and knees)."),
+        "mat_rate_distal": (1.0, "See mat_rate_proximal."),
+        "mat_r_min": (0.0, "Smallest command range of any joint (fraction of the full range)."),
+    }
     metrics = ("goal_reachable_frac", "attempt_reachable_frac", "competence", "attempts", "attempts_dropped",
                "goal_leaves", "goal_splits", "goal_capacity_hits", "goal_points")
     maturation_metrics = ("psi", "competence_progress", "range_proximal", "range_distal")
@@ -348,7 +381,8 @@ class GoalCurriculum(Curriculum):
         if not self.switch:
             return self.samplers[0].sample(key, sampler_state, n, params)
         draws = jnp.stack([s.sample(key, st, n, params) for s, st in zip(self.samplers, sampler_state)])
-        which = jnp.clip(jnp.round(hyper.goal_sampler).astype(jnp.int32), 0, len(self.samplers) - 1)
+        which = jnp.round(hyper.curricula[self.name]["goal_sampler"]).astype(jnp.int32)
+        which = jnp.clip(which, 0, len(self.samplers) - 1)
         return draws[which]
 
     def _update(self, sampler_state, goals, comps, valid, hyper: Hyper):
@@ -472,12 +506,15 @@ CURRICULA: list = []
 
 
 def register_curriculum(cls) -> None:
-    """Add a curriculum class (a `Curriculum`): `name`, `metrics`, `fields` (the `Hyper` fields it reads), `columns` (those the
-    learner table always records), `names` ({field: value -> text} for condition names), the static
-    `applies(config, env)`, `effective(values, config)`, `why_inactive(config)`, `why_same(raw, config)`, a
+    """Add a curriculum class (a `Curriculum`): `name`, `metrics`, `params` (its traced parameters: name ->
+    (default, doc); every Hyper then carries them under `Hyper.curricula[name]`, and they are its `fields`),
+    `columns` (those the learner table always records), `names` ({field: value -> text} for condition names), the
+    static `applies(config, env)`, `effective(values, config)`, `why_inactive(config)`, `why_same(raw, config)`, a
     constructor `cls(config, env, num_envs, after_reset)` and the instance functions of the module docstring."""
     if any(c.name == cls.name for c in CURRICULA):
         raise ValueError(f"a curriculum named {cls.name!r} is registered already")
+    register_params(cls.name, {k: default for k, (default, _) in cls.params.items()})
+    cls.fields = tuple(cls.params)
     CURRICULA.append(cls)
 
 

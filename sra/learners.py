@@ -62,7 +62,7 @@ class Learners:
             if name not in values:
                 values[name] = jnp.full((n,), getattr(default, name), jnp.float32)
         return cls(data["conditions"], np.asarray(data["condition"], np.int32), np.asarray(data["seed"], np.int64),
-                   Hyper(env=env, **values))
+                   Hyper.create(env=env, **values))
 
 
 def condition_name(values: Dict[str, Any]) -> str:

@@ -62,3 +62,48 @@ def test_the_curricula_own_their_flags():
     assert got["grid"] == {"onset": [0.0, 2.0]} and got["defaults"] == {"onset": 400_000.0}
     with pytest.raises(ValueError, match="--penalty must be a finite number >= 0, got -1.0"):
         curricula.from_flags(cli.parser().parse_args(["--penalty", "-1"]))
+
+
+@pytest.fixture
+def a_new_curriculum():
+    """A curriculum registered for one test, then removed (its parameter would otherwise change every later
+    Hyper's structure in this process)."""
+    from sra import config as C
+    from sra import curricula
+
+    class Noise(curricula.Curriculum):
+        name = "noise"
+        params = {"noise_scale": (0.5, "how much noise")}
+        columns = ("noise_scale",)
+
+        @staticmethod
+        def applies(config, env):
+            return False
+
+    curricula.register_curriculum(Noise)
+    yield Noise
+    curricula.CURRICULA.remove(Noise)
+    del C.CURRICULUM_PARAMS["noise"], C.PARAM_OWNER["noise_scale"]
+
+
+def test_a_new_curriculum_brings_its_own_traced_parameters(a_new_curriculum):
+    """No edit to Hyper: a registered curriculum's parameters are nested under its name, go by their own name as a
+    sweep axis and in the learner table, and survive config.json."""
+    from sra import curricula
+    from sra.config import Hyper
+    from sra.learners import Learners, grid
+    h = Hyper.create(noise_scale=2.0, onset=4e5)
+    assert float(h.curricula["noise"]["noise_scale"]) == 2.0 and float(h.curricula["penalty"]["onset"]) == 4e5
+    assert float(h.noise_scale) == 2.0 and float(h.replace(noise_scale=3.0).curricula["noise"]["noise_scale"]) == 3.0
+    learners = grid(Hyper.create(), [0, 1], noise_scale=[1.0, 4.0])
+    assert learners.table()["noise_scale"].tolist() == [1.0, 1.0, 4.0, 4.0]
+    again = Learners.from_json(learners.to_json())
+    assert again.hyper.curricula["noise"]["noise_scale"].tolist() == [1.0, 1.0, 4.0, 4.0]
+    assert a_new_curriculum.fields == ("noise_scale",)
+
+    class Clash(curricula.Curriculum):
+        name = "clash"
+        params = {"onset": (0.0, "taken by the penalty curriculum")}
+    with pytest.raises(ValueError, match="'onset' of curriculum 'clash' is taken by 'penalty'"):
+        curricula.register_curriculum(Clash)
+    assert Clash not in curricula.CURRICULA
