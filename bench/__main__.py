@@ -55,7 +55,7 @@ def run_bench(name: str, quick: bool, out: str, names, args) -> List[Dict]:
     if name == "fixes":
         return train_throughput.run_fixes(quick, n)
     if name == "switches":
-        return train_throughput.run_switches(quick, n)
+        return train_throughput.run_switches(quick, n, variants=args.switches)
     if name == "scaling":
         return scaling.run(quick, n, with_brax="brax" in names or not quick, out_dir=out)
     if name == "brax":
@@ -146,12 +146,18 @@ def main(argv=None) -> int:
                    help="train/fixes/scaling/goals: comma list of learner counts instead of each one's default")
     p.add_argument("--label", default=None, help="a label for this run's rows (e.g. the XLA_FLAGS it ran "
                    "under): labelled rows are kept beside unlabelled ones of the same benchmark and device")
+    p.add_argument("--switches", type=lambda v: tuple(x.strip() for x in v.split(",") if x.strip()), default=None,
+                   help="switches: only these variants (comma list of their names, e.g. 'default,sparse mass "
+                        "matrix'); the first is the baseline")
     p.add_argument("--seeds", type=int, default=None, help="parity: seeds per trainer (default 5; quick 2)")
     args = p.parse_args(argv)
     names = [n.strip() for n in args.only.split(",") if n.strip()]
     unknown = sorted(set(names) - set(ALL))
     if unknown:
         p.error(f"unknown benchmark(s) {', '.join(unknown)}; valid: {', '.join(ALL)}")
+    bad = sorted(set(args.switches or ()) - {v for v, _ in train_throughput.SWITCHES})
+    if bad:
+        p.error(f"unknown switch variant(s) {', '.join(bad)}; valid: {', '.join(v for v, _ in train_throughput.SWITCHES)}")
     bad = sorted(set(args.parity_variants) - set(brax_baseline.PARITY_VARIANTS))
     if bad:
         p.error(f"unknown parity variant(s) {', '.join(bad)}; valid: {', '.join(brax_baseline.PARITY_VARIANTS)}")

@@ -143,6 +143,7 @@ def run_fixes(quick: bool = False, learners: Optional[Sequence[int]] = None) -> 
 SWITCH_LEARNERS = (1, 12)
 SWITCHES = (  # (variant, Config fields): each alone against the default, then all together
     ("default", {}),
+    ("sparse mass matrix", {"env_overrides": (("jacobian", "sparse"),)}),  # MJX's LDL instead of cuSOLVER's
     ("critic one pass", {"critic_one_pass": True}),
     ("rollout unroll 2", {"rollout_unroll": 2}),
     ("rollout unroll 4", {"rollout_unroll": 4}),
@@ -151,14 +152,19 @@ SWITCHES = (  # (variant, Config fields): each alone against the default, then a
 )
 
 
-def run_switches(quick: bool = False, learners: Optional[Sequence[int]] = None) -> List[Dict]:
+def run_switches(quick: bool = False, learners: Optional[Sequence[int]] = None,
+                 variants: Optional[Sequence[str]] = None) -> List[Dict]:
     """The speed switches of issue 25 (`Config.critic_one_pass`, `rollout_unroll`, `sgd_unroll`: the same math,
-    tests/test_loop.py), each against the default program in one process on one device."""
+    tests/test_loop.py; the env's `jacobian='sparse'`: the same physics to float rounding, tests/test_envs.py),
+    each against the first variant (default: the default program) in one process on one device."""
     config = bench_config(quick)
+    chosen = [(v, f) for v, f in SWITCHES if variants is None or v in variants]
+    if variants is not None:
+        chosen.sort(key=lambda vf: list(variants).index(vf[0]))
     rows = []
     for n in learners or ((2,) if quick else SWITCH_LEARNERS):
         base = None
-        for variant, fields in SWITCHES:
+        for variant, fields in chosen:
             t = measure(dataclasses.replace(config, **fields), n)
             base = base or t["decisions_per_s"]
             r = common.row("switches", learners=t["learners"], variant=variant, envs_per_learner=config.num_envs,

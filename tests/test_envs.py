@@ -311,6 +311,32 @@ def test_registry_errors_name_the_valid_values():
         envs.make("sequential_reacher", move_penalty_per="second")
 
 
+def test_sparse_mass_matrix_is_the_same_physics_to_float_rounding(env, fns):
+    """`jacobian='sparse'` (MJX's own LDL factorisation instead of a library Cholesky and two triangular solves per
+    physics step): from the same state, every decision's joint angles and velocities equal the default's to
+    float32 rounding. Free-running trajectories of this chaotic arm part at that rounding's growth (measured:
+    4e-7 after 10 random full-torque decisions, 6e-5 after 100), so the check is one decision at a time."""
+    sparse = envs.make("sequential_reacher", jacobian="sparse")
+    assert env.mj_model.opt.jacobian == mujoco.mjtJacobian.mjJAC_AUTO  # the default program is unchanged
+    assert sparse.mj_model.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE
+    reset, step = fns
+    step_sparse = jax.jit(sparse.step)
+    template = jax.jit(sparse.reset)(jax.random.PRNGKey(0)).pipeline_state  # the sparse layout of mjx.Data
+    state = reset(jax.random.PRNGKey(0))
+    actions = jax.random.uniform(jax.random.PRNGKey(1), (30, env.action_size), minval=-1.0, maxval=1.0)
+    for a in actions:
+        data = state.pipeline_state
+        same = state.replace(pipeline_state=template.replace(qpos=data.qpos, qvel=data.qvel, time=data.time))
+        state, other = step(state, a), step_sparse(same, a)
+        np.testing.assert_allclose(np.asarray(other.pipeline_state.qpos), np.asarray(state.pipeline_state.qpos),
+                                   atol=1e-5, rtol=0)
+        np.testing.assert_allclose(np.asarray(other.pipeline_state.qvel), np.asarray(state.pipeline_state.qvel),
+                                   atol=1e-4, rtol=0)
+        np.testing.assert_allclose(float(other.reward), float(state.reward), atol=1e-5, rtol=1e-5)
+    with pytest.raises(ValueError, match="jacobian must be one of auto, dense, sparse, got 'spars'"):
+        envs.make("sequential_reacher", jacobian="spars")
+
+
 def test_presets_are_the_frame_readings_and_the_old_values():
     paper, unity, realtime = (envs.make_config("sequential_reacher", p) for p in ("paper", "unity", "realtime"))
     # 250 and 50 rendered frames at 16.7 physics steps per frame (mlagents-learn's time_scale 20, 60 fps).

@@ -79,6 +79,17 @@ RETURN = EpisodeStat("return", "reward", label="return per episode", headline=Tr
 LENGTH = EpisodeStat("length", "length", label="decisions per episode")
 
 
+JACOBIANS = {"auto": mujoco.mjtJacobian.mjJAC_AUTO, "dense": mujoco.mjtJacobian.mjJAC_DENSE,
+             "sparse": mujoco.mjtJacobian.mjJAC_SPARSE}
+"""An env config's `jacobian` -> MuJoCo's option, which picks MJX's mass-matrix factorisation and solves
+(`mujoco.mjx.support.is_sparse`): dense = `jax.scipy.linalg.cho_factor` / `cho_solve`, sparse = MJX's LDL."""
+
+
+def check_jacobian(value) -> None:
+    if value not in JACOBIANS:
+        raise ValueError(f"jacobian must be one of {', '.join(JACOBIANS)}, got {value!r}")
+
+
 def local_device() -> jax.Device:
     """Where an env's model and initial data live: this process's first device. MJX's default is
     `jax.devices()[0]`, which in a multi-process run (sra.distributed) belongs to process 0 only."""
@@ -125,6 +136,7 @@ class MjxTask(Env):
     def __init__(self, config, mj_model: mujoco.MjModel):
         self.config = config
         self.mj_model = mj_model
+        mj_model.opt.jacobian = JACOBIANS[getattr(config, "jacobian", "auto")]
         self.mjx_model = mjx.put_model(mj_model, device=local_device())
 
     # ------------------------------------------------------------------ brax Env interface

@@ -50,7 +50,7 @@ import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
 
-from sra.envs.base import ACTIVE_RGBA, INACTIVE_RGBA, LOOP, EpisodeStat, MjxTask, local_device
+from sra.envs.base import ACTIVE_RGBA, INACTIVE_RGBA, LOOP, EpisodeStat, MjxTask, check_jacobian, local_device
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "xmls", "reacher.xml")
 
@@ -144,6 +144,10 @@ class ReacherConfig:
     """The centering point, equidistant from all targets [paper]."""
     action_clip: float = 1.0
     """Actions are clipped to [-action_clip, action_clip] before scaling [code]."""
+    jacobian: str = "auto"
+    """MJX's mass-matrix path (`sra.envs.base.JACOBIANS`): 'auto' (MuJoCo's choice: dense for this arm), 'dense'
+    (a library Cholesky and two triangular solves per physics step: cuSOLVER / cuBLAS kernels on a GPU) or
+    'sparse' (MJX's own LDL in plain array ops). The same physics to float rounding, not bitwise."""
 
     @property
     def num_targets(self) -> int:
@@ -154,6 +158,7 @@ class ReacherConfig:
         return int(math.ceil(self.isi / self.substeps))
 
     def validate(self) -> "ReacherConfig":
+        check_jacobian(self.jacobian)
         k = self.num_targets
         if k < 2:
             raise ValueError(f"target_angles_deg must give at least 2 targets, got {self.target_angles_deg!r}")

@@ -80,7 +80,7 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from sra import goals as G
-from sra.envs.base import GOAL_RGBA, LOOP, EpisodeStat, GoalTask, MjxTask, add_sphere, local_device
+from sra.envs.base import GOAL_RGBA, LOOP, EpisodeStat, GoalTask, MjxTask, add_sphere, check_jacobian, local_device
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "xmls", "walker.xml")
 JOINTS = ("hip_fl", "knee_fl", "hip_fr", "knee_fr", "hip_bl", "knee_bl", "hip_br", "knee_br")
@@ -152,6 +152,9 @@ class WalkerConfig:
     """Fallen when the z component of the torso's up axis drops below this (0: tilted past 90°)."""
     reset_noise: float = 0.05
     """Episode starts: joint angles + U(−n, n) rad (clipped to range) and joint velocities + n·N(0, 1) rad/s."""
+    jacobian: str = "auto"
+    """MJX's mass-matrix path: 'auto' (MuJoCo's choice: dense here), 'dense' or 'sparse' (see
+    `sra.envs.reacher.ReacherConfig.jacobian`)."""
     energy_penalty: bool = False
     """Charge the actuators' energy (the locomotion critical period, sweeps/walker_critical_period.py): the env
     declares the loop input `penalty_coef` (default 0.0: `sra.curricula.PenaltyOnset` writes `Hyper.penalty` there
@@ -167,6 +170,7 @@ class WalkerConfig:
     reward as without the field — the program is the one this env compiled before the field existed."""
 
     def validate(self) -> "WalkerConfig":
+        check_jacobian(self.jacobian)
         if not isinstance(self.energy_penalty, (bool, np.bool_)):
             raise ValueError(f"energy_penalty must be True or False, got {self.energy_penalty!r}")
         if not self.dt > 0:
