@@ -183,7 +183,7 @@ def test_the_study_record():
     s = study.get("walker_critical_period")
     assert s is wcp.STUDY and s.preset == "brax" and s.seeds == 20 and s.steps == wcp.STEPS > 2_000_000
     assert s.config == {"env": "walker", "rollout_length": 256, "env_overrides": (("energy_penalty", True),)}
-    assert s.penalty == wcp.PENALTY > 0
+    assert s.hyper == {"penalty": wcp.PENALTY} and wcp.PENALTY > 0
     table = s.learners(Hyper.create(), [0, 1], None)
     assert len(table.conditions) == 8 and table.size == 16
     np.testing.assert_array_equal(np.unique(np.asarray(table.hyper.onset)), [0, 4e5, 8e5, 2e6])

@@ -15,6 +15,8 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from sra.analysis import stats as S
+
 NUM_SNAPSHOTS = 8
 """Tree snapshots saved over a run (at about evenly spaced points of training)."""
 
@@ -298,6 +300,7 @@ def results_lines(spec, metrics, names, groups, eval_line, full_steps: int, full
     if "eval_error" in metrics:  # how far reaching got at all: the first and the last evaluation, all learners
         first, last = first_last(metrics["eval_error"])
         lines.append(eval_line(first, last))
+    lines += outcome_lines(metrics, names, groups)
     lines += list(extra)
     seeds = min(int(m.sum()) for m in groups.values())
     planned = int(spec["steps"])
@@ -306,6 +309,45 @@ def results_lines(spec, metrics, names, groups, eval_line, full_steps: int, full
     if seeds < full_seeds or reached < full_steps:
         lines += ["", f"With {seeds} seed(s) per condition and {steps} this is a smoke test of "
                   "the pipeline, not evidence either way: the claims need the full budget and seeds."]
+    return lines
+
+
+REACHED = 0.5
+"""A learner "reaches" when its late held-out success is at least this (success over seeds is often bimodal:
+some learners take off, the others stay near 0, and a mean hides which)."""
+
+
+def outcome_lines(metrics, names, groups, key: str = "eval_success", baseline: str = "uniform") -> List[str]:
+    """Per condition, for bimodal held-out success: how many learners reach (late success ≥ REACHED), Fisher's
+    exact test against `baseline`'s count with the difference's 95 % CI and the excess detectable at 80 % power;
+    and convergence, the mean over learners of the slope of `key` over the last fifth of the evaluations (per 1M
+    learner steps, t 95 % CI): a CI above 0 says the end point is not a plateau."""
+    if key not in metrics or "learner_steps" not in metrics:
+        return []
+    x = metrics[key]
+    cols = np.flatnonzero(np.isfinite(x).any(axis=0))
+    steps = np.asarray(metrics["learner_steps"], np.float64)
+    steps = steps if steps.ndim == 1 else steps[0]
+    if cols.size < 3:
+        return []
+    tail = cols[-max(3, cols.size // 5):]
+    late = {n: late_means(x[groups[n]]) for n in names}
+    lines = ["", f"Learners that reach (late held-out success ≥ {REACHED}; one value per learner), and convergence "
+             f"(the slope of held-out success over the last {tail.size} evaluations, "
+             f"{steps[tail[0]] / 1e6:.2f}M–{steps[tail[-1]] / 1e6:.2f}M steps, per 1M steps):", ""]
+    for n in names:
+        k, m = int((late[n] >= REACHED).sum()), int(np.isfinite(late[n]).sum())
+        slope = S.slope_ci(S.learner_slopes(steps[tail], x[groups[n]][:, tail]))
+        trend = ("still rising" if slope.valid and slope.low > 0 else "falling" if slope.valid and slope.high < 0
+                 else "flat within its CI")
+        vs = ""
+        if baseline in late and n != baseline:
+            kb, mb = int((late[baseline] >= REACHED).sum()), int(np.isfinite(late[baseline]).sum())
+            f = S.fraction_difference(k, m, kb, mb)
+            vs = (f"; against {baseline} ({kb}/{mb}) {f.estimate:+.2f}, 95 % CI {f.ci(2)}, Fisher's exact {S.format_p(f.p)}, "
+                  f"detectable at 80 % power: +{f.detectable:.2f}")
+        lines.append(f"- {n}: {k}/{m} reach{vs}; slope {slope.mean:+.3f} per 1M steps, 95 % CI "
+                     f"[{slope.low:+.3f}, {slope.high:+.3f}] ({trend}).")
     return lines
 
 
