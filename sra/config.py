@@ -356,14 +356,15 @@ PARAM_OWNER: Dict[str, str] = {}
 
 
 def register_params(owner: str, params: Dict[str, float]) -> None:
-    """Declare a curriculum's traced parameters (names and defaults); every Hyper built afterwards carries them
-    under `Hyper.curricula[owner]`. A name may have one owner and must not be a learner field."""
+    """Declare a curriculum's traced parameters (names and defaults; a second call adds to them); every Hyper built
+    afterwards carries them under `Hyper.curricula[owner]`. A name may have one owner and must not be a learner
+    field."""
     learner = {f.name for f in dataclasses.fields(Hyper)}
     for name in params:
         if name in learner or PARAM_OWNER.get(name, owner) != owner:
             raise ValueError(f"Hyper parameter {name!r} of curriculum {owner!r} is taken by "
                              f"{PARAM_OWNER.get(name, 'the learner')!r}")
-    CURRICULUM_PARAMS[owner] = {k: float(v) for k, v in params.items()}
+    CURRICULUM_PARAMS.setdefault(owner, {}).update({k: float(v) for k, v in params.items()})
     PARAM_OWNER.update({k: owner for k in params})
 
 

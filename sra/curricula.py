@@ -257,11 +257,6 @@ class GoalState(NamedTuple):
     maturation: Any   # G.MaturationState with config.maturation, else None
 
 
-def sampler_params(hyper: Hyper) -> G.SaggParams:
-    p = hyper.curricula["goals"]
-    return G.SaggParams(p["goal_p_mode1"], p["goal_p_mode2"], p["goal_p_mode3"], p["goal_sigma"])
-
-
 def maturation_params(hyper: Hyper) -> G.MaturationParams:
     p = hyper.curricula["goals"]
     return G.MaturationParams(rates=jnp.stack([p["mat_rate_proximal"], p["mat_rate_distal"]], -1),
@@ -296,11 +291,6 @@ class GoalCurriculum(Curriculum):
     params = {
         "goal_sampler": (0.0, "goals='switch' only: which sampler this learner uses, an index into "
                               "`Config.switch_samplers` (by default 0 sagg, 1 uniform, 2 fixed)."),
-        "goal_p_mode1": (0.7, "SAGG mode 1: a region by interest, a uniform goal in it [spec: 0.7]."),
-        "goal_p_mode2": (0.2, "SAGG mode 2: a uniform goal in the whole box [spec: 0.2]."),
-        "goal_p_mode3": (0.1, "SAGG mode 3: a region by interest, a goal near its lowest-competence outcome "
-                              "[spec: 0.1]."),
-        "goal_sigma": (0.1, "Mode 3's sigma as a fraction of the box's range [spec: 0.1]."),
         "maturation": (1.0, "With Config.maturation, 1: the clock limits this learner's joint ranges; 0: the clock "
                             "runs but every joint keeps its full range (so McSAGG and SAGG learners share one "
                             "program)."),
@@ -312,6 +302,7 @@ class GoalCurriculum(Curriculum):
                                    "> k_distal (the arm's shoulder and elbow, the walker's hips and knees)."),
         "mat_rate_distal": (1.0, "See mat_rate_proximal."),
         "mat_r_min": (0.0, "Smallest command range of any joint (fraction of the full range)."),
+        **G.all_params(),  # and every registered sampler's own (the region trees': goal_p_mode1..3, goal_sigma)
     }
     metrics = ("goal_reachable_frac", "attempt_reachable_frac", "competence", "attempts", "attempts_dropped",
                "goal_leaves", "goal_splits", "goal_capacity_hits", "goal_points")
@@ -376,20 +367,25 @@ class GoalCurriculum(Curriculum):
     def _init_samplers(self):
         return tuple(s.init() for s in self.samplers) if self.switch else self.samplers[0].init()
 
+    def _params(self, hyper: Hyper):
+        """Each sampler's own traced parameters, as its sample and update take them."""
+        values = hyper.curricula[self.name]
+        return [G.traced_params(s.kind, values) for s in self.samplers]
+
     def sample(self, key, sampler_state, n: int, hyper: Hyper) -> jax.Array:
-        params = sampler_params(hyper)
+        params = self._params(hyper)
         if not self.switch:
-            return self.samplers[0].sample(key, sampler_state, n, params)
-        draws = jnp.stack([s.sample(key, st, n, params) for s, st in zip(self.samplers, sampler_state)])
+            return self.samplers[0].sample(key, sampler_state, n, params[0])
+        draws = jnp.stack([s.sample(key, st, n, p) for s, st, p in zip(self.samplers, sampler_state, params)])
         which = jnp.round(hyper.curricula[self.name]["goal_sampler"]).astype(jnp.int32)
         which = jnp.clip(which, 0, len(self.samplers) - 1)
         return draws[which]
 
     def _update(self, sampler_state, goals, comps, valid, hyper: Hyper):
-        params = sampler_params(hyper)
+        params = self._params(hyper)
         if not self.switch:
-            return self.samplers[0].update(sampler_state, goals, comps, params, valid)
-        return tuple(s.update(st, goals, comps, params, valid) for s, st in zip(self.samplers, sampler_state))
+            return self.samplers[0].update(sampler_state, goals, comps, params[0], valid)
+        return tuple(s.update(st, goals, comps, p, valid) for s, st, p in zip(self.samplers, sampler_state, params))
 
     def tree(self, state: GoalState):
         """The SAGG tree of a learner (the observer tree under 'switch')."""
@@ -562,7 +558,10 @@ def check_hyper(config: Config, hyper: Hyper, env) -> None:
         raise ValueError(f"Hyper.onset_gating must be 0 or 1 and min_lesson_length >= 0; got "
                          f"{np.unique(a(h.onset_gating)).tolist()}, {np.unique(a(h.min_lesson_length)).tolist()}")
     if config.goals != "none":
-        G.SaggParams(a(h.goal_p_mode1), a(h.goal_p_mode2), a(h.goal_p_mode3), a(h.goal_sigma))
+        values = {k: a(v) for k, v in h.curricula[GoalCurriculum.name].items()}
+        for kind in (config.switch_samplers if config.goals == "switch" else (config.goals,)):
+            if kind in G.sampler_names():
+                G.traced_params(kind, values)  # each sampler checks its own values (a ValueError naming them)
     if config.goals == "switch":
         which = a(h.goal_sampler)
         n = len(config.switch_samplers)
@@ -576,3 +575,15 @@ def check_hyper(config: Config, hyper: Hyper, env) -> None:
 
 register_curriculum(PenaltyOnset)
 register_curriculum(GoalCurriculum)
+
+
+def _more_sampler_params(params) -> None:
+    """A sampler registered after import brings its traced parameters to the goal curriculum."""
+    new = {k: v for k, v in params.items() if k not in GoalCurriculum.params}
+    if new:
+        GoalCurriculum.params = {**GoalCurriculum.params, **new}
+        GoalCurriculum.fields = tuple(GoalCurriculum.params)
+        register_params(GoalCurriculum.name, {k: default for k, (default, _) in new.items()})
+
+
+G.on_new_params(_more_sampler_params)

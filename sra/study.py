@@ -10,7 +10,9 @@ Its learners are either a product `grid` over traced fields (any `Hyper` field, 
 field; `python train.py --sweep NAME --grid FIELD=VALUES` replaces an axis) × seeds, or what its `conditions`
 function builds (`conditions(base, seeds, config, options) -> sra.sweep.Learners`, for studies whose conditions
 are not a product, e.g. samplers or hypotheses). `config` fixes the static `Config` fields the study compares
-(its env, its samplers: flags cannot change them); `options` names study-specific `--option KEY=VALUE`s;
+(its env, its samplers: flags cannot change them); `hyper` sets traced fields of its base learner (e.g.
+`{"penalty": 1e-3}`: a flag given to the run still wins, an axis of the grid over both); `options` names
+study-specific `--option KEY=VALUE`s;
 `on_chunk(config, learners, run_dir)` gives a per-chunk hook (an evaluation between chunks); `analyse(run_dir)`
 writes its report.
 

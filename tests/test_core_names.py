@@ -107,3 +107,36 @@ def test_a_new_curriculum_brings_its_own_traced_parameters(a_new_curriculum):
     with pytest.raises(ValueError, match="'onset' of curriculum 'clash' is taken by 'penalty'"):
         curricula.register_curriculum(Clash)
     assert Clash not in curricula.CURRICULA
+
+
+def test_a_new_sampler_brings_its_own_traced_parameters():
+    """Samplers declare their own traced parameters: the region trees get SaggParams made of theirs, a sampler
+    without any gets None, and one registered later adds its parameter to every Hyper (then is removed)."""
+    from sra import config as C
+    from sra import curricula
+    from sra import goals as G
+    from sra.config import Hyper
+    from sra.goals import samplers as S
+    values = Hyper.create(goal_p_mode1=0.5, goal_p_mode2=0.4).curricula["goals"]
+    tree = G.traced_params("sagg", values)
+    assert isinstance(tree, G.SaggParams) and float(tree.p_mode1) == 0.5 and float(tree.p_mode3) == pytest.approx(0.1)
+    assert G.traced_params("uniform", values) is None and G.sampler_params("uniform") == {}
+    assert set(G.sampler_params("riac")) == {"goal_p_mode1", "goal_p_mode2", "goal_p_mode3", "goal_sigma"}
+    with pytest.raises(ValueError, match="sum to 1"):
+        G.traced_params("sagg", dict(values, goal_p_mode1=0.9))
+    before = (dict(curricula.GoalCurriculum.params), curricula.GoalCurriculum.fields)
+    try:
+        G.register_sampler("softmax_test", lambda *a, **k: None, {"softmax_temp": (2.0, "a temperature")},
+                           lambda v: v["softmax_temp"])
+        assert float(Hyper.create(softmax_temp=3.0).curricula["goals"]["softmax_temp"]) == 3.0
+        assert "softmax_temp" in curricula.GoalCurriculum.fields
+        assert float(G.traced_params("softmax_test", Hyper.create().curricula["goals"])) == 2.0
+        with pytest.raises(ValueError, match="'goal_sigma' with default 0.3, but sampler 'sagg' has it with 0.1"):
+            G.register_sampler("clash_test", lambda *a, **k: None, {"goal_sigma": (0.3, "")})
+    finally:
+        for registry in (S._FACTORIES, S._PARAMS, S._TRACED):
+            registry.pop("softmax_test", None)
+        curricula.GoalCurriculum.params, curricula.GoalCurriculum.fields = before
+        C.CURRICULUM_PARAMS["goals"].pop("softmax_temp", None)
+        C.PARAM_OWNER.pop("softmax_temp", None)
+    assert "softmax_temp" not in Hyper.create().curricula["goals"]

@@ -17,7 +17,8 @@ from sra.goals.baselines import (TargetsState, UniformState, reachable_sample, t
 from sra.goals.competence import COMPETENCE_KINDS, competence
 from sra.goals.maturation import (MaturationParams, MaturationState, joint_ranges, maturation_init,
                                   maturation_update, sensor_noise)
-from sra.goals.samplers import SAMPLERS, Sampler, make_sampler, register_sampler, sampler_names
+from sra.goals.samplers import (SAMPLERS, Sampler, all_params, make_sampler, on_new_params, register_sampler,
+                                sampler_names, sampler_params, traced_params)
 from sra.goals.tree import (MODES, Buffer, Choice, Draws, SaggConfig, SaggParams, SaggState, chronological, compact,
                             draw, init, interest, sample, sample_from, selection_probabilities, stats, update)
 
@@ -25,6 +26,6 @@ __all__ = [
     "COMPETENCE_KINDS", "MODES", "SAMPLERS", "Buffer", "Choice", "Draws", "MaturationParams", "MaturationState",
     "SaggConfig", "SaggParams", "SaggState", "Sampler", "TargetsState", "UniformState", "chronological", "compact",
     "competence", "draw", "init", "interest", "joint_ranges", "make_sampler", "maturation_init", "maturation_update",
-    "reachable_sample", "register_sampler", "sample", "sample_from", "sampler_names", "selection_probabilities", "sensor_noise", "stats", "targets_init", "targets_sample",
+    "reachable_sample", "register_sampler", "all_params", "on_new_params", "sampler_params", "traced_params", "sample", "sample_from", "sampler_names", "selection_probabilities", "sensor_noise", "stats", "targets_init", "targets_sample",
     "targets_update", "uniform_init", "uniform_sample", "uniform_update", "update",
 ]
