@@ -46,10 +46,10 @@ def last_decision_step(config: Config) -> int:
     return config.num_updates * config.buffer_size - config.num_envs
 
 
-def penalty_coefficients(current: jax.Array, starting: jax.Array, steps, episodes, p: Dict[str, jax.Array]) -> jax.Array:
+def penalty_coefficients(current: jax.Array, starting: jax.Array, steps, episodes, params) -> jax.Array:
     """[num_envs] movement-penalty coefficients for the next decision (the curriculum's lesson 2), from each env's
     `current` coefficient, whether it is at an episode's first decision (`starting`), the learner's step count and
-    its finished episodes; `p`: the curriculum's parameters (`hyper.curricula["penalty"]`).
+    its finished episodes; `params`: the curriculum's parameters (`hyper.curricula["penalty"]`) or a whole `Hyper`.
 
     onset_gating = 0: every env has `penalty` from learner step `onset` on. 1: as ML-Agents 0.17
     applied its curriculum: the lesson changes only once `min_lesson_length` episodes have finished (and the
@@ -58,6 +58,7 @@ def penalty_coefficients(current: jax.Array, starting: jax.Array, steps, episode
     every env on a lesson change: `reset_env_if_ready` -> `end_trainer_episodes`); with all envs' episodes aligned,
     as here, the two coincide whenever the change falls on an episode boundary (any onset that is a multiple of
     num_envs x episode length, e.g. all the paper's)."""
+    p = params.curricula["penalty"] if isinstance(params, Hyper) else params
     on = steps >= p["onset"]
     gated = p["onset_gating"] > 0.5
     on = on & (~gated | (episodes >= p["min_lesson_length"]))
