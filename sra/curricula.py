@@ -258,17 +258,44 @@ class GoalState(NamedTuple):
     maturation: Any   # G.MaturationState with config.maturation, else None
 
 
-def maturation_params(hyper: Hyper) -> G.MaturationParams:
+def group_rates(proximal, distal, groups: int) -> jax.Array:
+    """[groups] opening rates k_0 > ... > k_{J-1}: evenly spaced from the proximal group's rate to the distal
+    group's (J = 2: exactly the two; J = 1: the proximal rate alone)."""
+    if groups < 1:
+        raise ValueError(f"the maturational clock needs >= 1 joint group, got {groups!r}")
+    if groups <= 2:
+        return jnp.stack([proximal, distal][:groups], -1)
+    frac = jnp.arange(1, groups - 1, dtype=jnp.float32) / (groups - 1)
+    proximal, distal = jnp.asarray(proximal, jnp.float32), jnp.asarray(distal, jnp.float32)
+    middle = proximal[..., None] + (distal - proximal)[..., None] * frac
+    return jnp.concatenate([proximal[..., None], middle, distal[..., None]], -1)
+
+
+def maturation_params(hyper: Hyper, groups: int = 2) -> G.MaturationParams:
     p = hyper.curricula["goals"]
-    return G.MaturationParams(rates=jnp.stack([p["mat_rate_proximal"], p["mat_rate_distal"]], -1),
-                              r_min=p["mat_r_min"], psi0=p["mat_psi0"], lam=p["mat_lam"], maxinc=p["mat_maxinc"])
+    rates = group_rates(p["mat_rate_proximal"], p["mat_rate_distal"], groups)
+    return G.MaturationParams(rates=rates, r_min=p["mat_r_min"], psi0=p["mat_psi0"], lam=p["mat_lam"],
+                              maxinc=p["mat_maxinc"])
 
 
-def joint_range(mat: G.MaturationState, hyper: Hyper) -> jax.Array:
-    """[2] command ranges (proximal, distal) at the clock's ψ; full where the learner's `maturation` is 0."""
-    p = maturation_params(hyper)
+def joint_range(mat: G.MaturationState, hyper: Hyper, groups: int = 2) -> jax.Array:
+    """[groups] command ranges (proximal first) at the clock's ψ; full where the learner's `maturation` is 0."""
+    p = maturation_params(hyper, groups)
     r = G.joint_ranges(mat.psi, p.rates, p.r_min)
     return jnp.where(hyper.curricula["goals"]["maturation"] > 0.5, r, jnp.ones_like(r))
+
+
+def range_metric_names(groups: int) -> Tuple[str, ...]:
+    """The clock's per-group range metrics: `range_proximal` (group 0), `range_group1` ... and `range_distal` (the
+    last group; absent with one group)."""
+    middle = tuple(f"range_group{j}" for j in range(1, groups - 1))
+    return ("range_proximal",) + middle + (("range_distal",) if groups > 1 else ())
+
+
+def joint_groups(env) -> int:
+    """How many joint groups an env's `action_joints` names (the maturational clock opens one range per group)."""
+    joints = tuple(getattr(getattr(env, "unwrapped", env), "action_joints", ()) or ())
+    return max(int(j) for j in joints) + 1 if joints else 0
 
 
 class GoalCurriculum(Curriculum):
@@ -299,15 +326,18 @@ class GoalCurriculum(Curriculum):
         "mat_lam": (1.0, "lambda: psi grows by min(maxinc, lambda x competence progress) per update while the "
                          "progress is > 0."),
         "mat_maxinc": (0.01, "Largest growth of psi per update."),
-        "mat_rate_proximal": (2.0, "Proximo-distal opening rates: r_i(psi) = clip(k_i psi, r_min, 1), k_proximal "
-                                   "> k_distal (the arm's shoulder and elbow, the walker's hips and knees)."),
+        "mat_rate_proximal": (2.0, "Proximo-distal opening rates: r_j(psi) = clip(k_j psi, r_min, 1), k_proximal "
+                                   "> k_distal (the arm's shoulder and elbow, the walker's hips and knees); an env "
+                                   "with J > 2 joint groups gets J rates evenly spaced from k_proximal (group 0) "
+                                   "to k_distal (group J - 1)."),
         "mat_rate_distal": (1.0, "See mat_rate_proximal."),
         "mat_r_min": (0.0, "Smallest command range of any joint (fraction of the full range)."),
         **G.all_params(),  # and every registered sampler's own (the region trees': goal_p_mode1..3, goal_sigma)
     }
     metrics = ("goal_reachable_frac", "attempt_reachable_frac", "competence", "attempts", "attempts_dropped",
                "goal_leaves", "goal_splits", "goal_capacity_hits", "goal_points")
-    maturation_metrics = ("psi", "competence_progress", "range_proximal", "range_distal")
+    maturation_metrics = ("psi", "competence_progress")
+    """Plus one range per joint group (`range_metric_names`: range_proximal ... range_distal)."""
     examples = ("train.py --env goal_reacher --goals sagg   # goal-conditioned arm, SAGG-RIAC goals",
                 "train.py --env goal_reacher --goals sagg --maturation   # McSAGG: ranges open with progress")
 
@@ -361,8 +391,12 @@ class GoalCurriculum(Curriculum):
         length = env.fixed_episode_length or env.config.episode_length
         # At most goals_per_episode attempts per episode, and ⌈T / L⌉ + 1 episodes touch a rollout of T.
         self.capacity = num_envs * env.goals_per_episode * (math.ceil(config.rollout_length / length) + 1)
+        self.groups = joint_groups(env)
         if self.maturation:
-            self.metrics = self.metrics + self.maturation_metrics
+            if self.groups < 1:
+                raise ValueError(f"maturation=True needs an env that declares `action_joints` (the joint group each "
+                                 f"action dimension drives); env {config.env!r} declares none")
+            self.metrics = self.metrics + self.maturation_metrics + range_metric_names(self.groups)
 
     # ------------------------------------------------------------------ the samplers behind one face
     def _init_samplers(self):
@@ -400,7 +434,8 @@ class GoalCurriculum(Curriculum):
         first = self.sample(k_goal, sampler_state, self.num_envs, hyper)
         loop = dict(env_state.info[LOOP], goal_pending=first)
         env_state = self.after_reset(env_state.replace(info=dict(env_state.info, **{LOOP: loop})))
-        mat = G.maturation_init(maturation_params(hyper), self.config.maturation_window) if self.maturation else None
+        mat = (G.maturation_init(maturation_params(hyper, self.groups), self.config.maturation_window)
+               if self.maturation else None)
         return GoalState(sampler_state, mat), key, env_state
 
     def start_rollout(self, state: GoalState, key, hyper: Hyper):
@@ -409,7 +444,8 @@ class GoalCurriculum(Curriculum):
         pending = self.sample(k_goal, state.sampler, horizon * self.num_envs, hyper).reshape(horizon, self.num_envs, -1)
         plan = {"pending": pending}
         if self.maturation:
-            plan["ranges"] = jnp.broadcast_to(joint_range(state.maturation, hyper), (self.num_envs, 2))
+            plan["ranges"] = jnp.broadcast_to(joint_range(state.maturation, hyper, self.groups),
+                                              (self.num_envs, self.groups))
         return plan, pending, key
 
     def before_step(self, state, plan, x, env_state, ctx, hyper: Hyper) -> Dict[str, jax.Array]:
@@ -430,7 +466,7 @@ class GoalCurriculum(Curriculum):
         if not self.maturation:
             return {}
         n = env_state.info[LOOP]["joint_range"].shape[0]
-        return {"joint_range": jnp.broadcast_to(joint_range(state.maturation, hyper), (n, 2))}
+        return {"joint_range": jnp.broadcast_to(joint_range(state.maturation, hyper, self.groups), (n, self.groups))}
 
     def after_rollout(self, state: GoalState, traj, plan, ctx, hyper: Hyper):
         att = traj["record"]
@@ -457,10 +493,10 @@ class GoalCurriculum(Curriculum):
         }
         mat = state.maturation
         if self.maturation:
-            mat = G.maturation_update(mat, buf_c, maturation_params(hyper), valid)
+            mat = G.maturation_update(mat, buf_c, maturation_params(hyper, self.groups), valid)
             ranges = plan["ranges"][0]
-            metrics.update(psi=mat.psi, competence_progress=mat.progress, range_proximal=ranges[0],
-                           range_distal=ranges[1])
+            metrics.update(psi=mat.psi, competence_progress=mat.progress,
+                           **{name: ranges[j] for j, name in enumerate(range_metric_names(self.groups))})
         return GoalState(sampler_state, mat), {k: jnp.asarray(v, jnp.float32) for k, v in metrics.items()}
 
     def evaluator(self, act: Callable, wrap_env: Callable) -> Callable:
@@ -470,7 +506,7 @@ class GoalCurriculum(Curriculum):
         `eval_closest`: the closest over the episode; `eval_success`: 1.0 where the closest came within
         `env.success_radius` (success-any, JaxGCRL's `success`); `eval_time_near`: the fraction of the episode's
         decisions that ended within it (JaxGCRL's `success_easy`, as a fraction of the episode)."""
-        env, maturation = self.env, self.maturation
+        env, maturation, groups = self.env, self.maturation, self.groups
         radius = env.success_radius
 
         def evaluate(learner, state: GoalState, hyper: Hyper, goals: jax.Array) -> Dict[str, jax.Array]:
@@ -480,7 +516,7 @@ class GoalCurriculum(Curriculum):
             s = jax.vmap(env.with_goal)(s, goals)
             written = {"goal_pending": goals}  # a touch that retargets keeps the same goal
             if maturation:
-                written["joint_range"] = jnp.broadcast_to(joint_range(state.maturation, hyper), (n, 2))
+                written["joint_range"] = jnp.broadcast_to(joint_range(state.maturation, hyper, groups), (n, groups))
 
             def body(carry, _):
                 s, best, near = carry

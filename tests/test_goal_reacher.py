@@ -298,3 +298,46 @@ def test_reward_terms_on_a_hand_made_state():
     np.testing.assert_allclose(float(s3.reward), -0.1 * d3, rtol=1e-5)
     with pytest.raises(ValueError, match="near_reward"):
         envs.make("goal_reacher", near_reward=-1.0)
+
+
+def test_maturation_opens_any_number_of_joint_groups():
+    """An env with three joint groups gets three ranges, proximal first, and one range metric per group; the
+    arm's two groups keep exactly the two declared rates."""
+    from sra.config import Hyper
+    from sra.curricula import GoalCurriculum, group_rates, joint_range, range_metric_names
+    from sra.envs.goal_reacher import GoalReacher
+
+    np.testing.assert_array_equal(np.asarray(group_rates(2.0, 1.0, 2)), [2.0, 1.0])
+    np.testing.assert_array_equal(np.asarray(group_rates(2.0, 1.0, 1)), [2.0])
+    np.testing.assert_allclose(np.asarray(group_rates(3.0, 1.0, 5)), [3.0, 2.5, 2.0, 1.5, 1.0])
+    assert range_metric_names(3) == ("range_proximal", "range_group1", "range_distal")
+    with pytest.raises(ValueError, match="joint group"):
+        group_rates(2.0, 1.0, 0)
+
+    class ThreeGroups(GoalReacher):
+        action_joints = (0, 1, 2, 2)  # shoulder yaw, shoulder pitch, the elbow's two: three groups
+
+    cfg, hyper = preset("tiny", env="goal_reacher", goals="uniform", maturation=True)
+    env = ThreeGroups(envs.make("goal_reacher").config)
+    cur = GoalCurriculum(cfg, env, B, lambda s: s)
+    assert cur.groups == 3
+    assert {"range_proximal", "range_group1", "range_distal"} <= set(cur.metrics)
+    hyper = Hyper.create(**{**hyper.flat(), "mat_psi0": 0.3})
+    state, _, _ = cur.init(hyper, jax.random.PRNGKey(0), wrap_for_training(env, B, action_ranges=True).reset(
+        jax.random.split(jax.random.PRNGKey(1), B)))
+    r = np.asarray(joint_range(state.maturation, hyper, 3))
+    np.testing.assert_allclose(r, [0.6, 0.45, 0.3], rtol=1e-6)  # clip(k_j psi) with k = 2, 1.5, 1
+    plan, _, _ = cur.start_rollout(state, jax.random.PRNGKey(2), hyper)
+    assert plan["ranges"].shape == (B, 3)
+    np.testing.assert_allclose(np.asarray(plan["ranges"]), np.broadcast_to(r, (B, 3)))
+    # The action range opens three ranges at reset and clips each action dimension by its group's.
+    from sra.envs.wrappers import ActionRange
+    wrapped = ActionRange(env)
+    assert wrapped.num_joints == 3
+    s = wrapped.reset(jax.random.PRNGKey(3))
+    np.testing.assert_array_equal(np.asarray(s.info[LOOP]["joint_range"]), [1.0, 1.0, 1.0])
+    wrapped.env = type("Echo", (), {"step": staticmethod(lambda state, action: action)})()  # what reaches the env
+    s = _write(s, joint_range=r)
+    np.testing.assert_allclose(np.asarray(wrapped.step(s, -jnp.ones(4))), [-0.6, -0.45, -0.3, -0.3], rtol=1e-6)
+    off = cur.inputs_at(state, s, None, Hyper.create(**{**hyper.flat(), "maturation": 0.0}))
+    np.testing.assert_array_equal(np.asarray(off["joint_range"]), 1.0)
