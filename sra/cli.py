@@ -273,8 +273,8 @@ def run(args) -> int:
             raise UsageError(f"--option {sorted(options)} needs --sweep (a study's own options)")
         learners = sweep.grid(base, parse_seeds(args.seeds or "1"), **grid)
         if not grid:  # name the one condition by what applies to this env
-            from sra.loop import cached_trainer
-            values = {k: float(getattr(base, k)) for c in cached_trainer(config).curricula for k in c.names}
+            from sra.curricula import active
+            values = {k: float(getattr(base, k)) for c in active(config) for k in c.names}
             learners.conditions[0]["name"] = sweep.condition_name({**values, "entropy_coef": float(base.entropy_coef)})
         name = config.env
     run_dir = args.out or distributed.broadcast_text(os.path.join(  # process 0's clock names the run everywhere
@@ -423,13 +423,13 @@ def _finish(result: sweep.Result, analyse: Optional[Callable] = None, start_upda
             tenth = max(1, cols.size // 10)
             return float(np.nanmean(x[:, cols[:tenth]])), float(np.nanmean(x[:, cols[-tenth:]]))
 
-        from sra.envs.base import episode_stats_of
-        from sra.loop import cached_trainer
-        for stat in episode_stats_of(cached_trainer(result.config).env):  # the env's own headline statistics
+        from sra import envs
+        from sra.curricula import active
+        for stat in envs.spec(result.config).episode_stats:  # the env's own headline statistics
             if stat.headline and stat.name in m:
                 a, b = first_last(m[stat.name])
                 print(f"{stat.label or stat.name}: first tenth of training {a:.4g} -> last tenth {b:.4g}")
-        for c in cached_trainer(result.config).curricula:
+        for c in active(result.config):
             for line in c.summary(m, first_last):
                 print(line)
     if result.run_dir:
@@ -454,12 +454,12 @@ def _learner_preset(args, study) -> str:
 def _budget(config: Config, args, study):
     """The budget and why: --steps, else a study's, else the learner preset's, raised (and said so) to finish two
     episodes of every env when the preset's would finish none."""
-    from sra.loop import cached_trainer
+    from sra import envs
     if args.steps is not None:
         return config, "--steps"
     if study is not None and args.preset is None:
         return config, f"study {study.name!r}"
-    length = getattr(cached_trainer(config).env, "fixed_episode_length", None)
+    length = envs.spec(config).fixed_episode_length
     need = 2 * length * config.num_envs if length else 0
     if config.total_steps < need:
         note = (f"raised from the preset's {config.total_steps:,} to finish 2 episodes of {length:,} decisions x "
@@ -477,13 +477,14 @@ def describe_settings(config: Config, learners, learner_preset: str, budget_note
     there as data: `config`, `env_values`, `learners`): one group per block (env, learner, budget, curricula,
     learners), each field `name=value`. `static` values are compiled into the program (one per run); `traced`
     values are inputs of the program that may differ per learner (a sweep's axes are among them)."""
-    from sra.loop import cached_trainer
+    from sra import envs
+    from sra.curricula import active
     h = jax_get(learners.hyper)
-    trainer = cached_trainer(config)
+    spec = envs.spec(config)
     env_values = config.env_values()
-    traced_env = tuple(getattr(trainer.env, "traced_params", ()))
+    traced_env = spec.traced_params
     env_traced = {k: env_values[k] for k in traced_env}
-    decode = getattr(trainer.env, "decode_params", None)
+    decode = getattr(spec.env, "decode_params", None)
     for k, v in dict(h.env).items():  # the learners' own values of the traced fields, where they set them
         values = [decode({k: float(x)})[k] if decode is not None else f"{float(x):g}" for x in np.unique(np.asarray(v))]
         env_traced[k] = values[0] if len(values) == 1 else "{" + ", ".join(map(str, values)) + "}"
@@ -496,7 +497,7 @@ def describe_settings(config: Config, learners, learner_preset: str, budget_note
     ppo_traced = [f"{k}={_vals(np.unique(np.asarray(getattr(h, k))))}" for k in (
         "learning_rate", "clip_eps", "clip_eps_end", "entropy_coef", "entropy_coef_end", "gamma", "gae_lambda",
         "value_coef")]
-    curricula = ", ".join(f"{c.name} {c.describe(h)}".strip() for c in trainer.curricula) or "none"
+    curricula = ", ".join(f"{c.name} {c.describe(h)}".strip() for c in active(config, spec.env)) or "none"
     varied = sorted({k for c in learners.conditions for k in c if k not in ("name", "seeds")})
     overrides = f" + {dict(config.env_overrides)}" if config.env_overrides else ""
     blocks = [

@@ -577,7 +577,16 @@ def examples() -> Tuple[str, ...]:
 
 def curricula_for(config: Config, env, num_envs: int, after_reset: Callable) -> Tuple:
     """The curricula that apply to `env` under `config`, in the order the loop runs them."""
-    return tuple(cls(config, env, num_envs, after_reset) for cls in CURRICULA if cls.applies(config, env))
+    return tuple(cls(config, env, num_envs, after_reset) for cls in active(config, env))
+
+
+def active(config: Config, env=None) -> Tuple[type, ...]:
+    """The curriculum classes that apply to a run (`env`: its env object, by default `sra.envs.spec(config)`'s), in
+    the order the loop runs them: what host code reads of them (`name`, `names`, `summary`) needs no instance."""
+    if env is None:
+        from sra import envs
+        env = envs.spec(config).env
+    return tuple(cls for cls in CURRICULA if cls.applies(config, env))
 
 
 def check_hyper(config: Config, hyper: Hyper, env) -> None:

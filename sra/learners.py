@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from sra.config import HYPER_ALIASES, Config, Hyper, fmt_steps, scalar_fields  # noqa: F401  (fmt_steps: re-exported)
-from sra.loop import cached_trainer
+from sra import curricula, envs
 
 
 LEARNER_COLUMNS = ("entropy_coef",)
@@ -163,7 +163,7 @@ def env_defaults(config: Config) -> Dict[str, float]:
     """The static env config's values of the env's traced fields, encoded ({} for an env without any)."""
     if config is None:
         raise ValueError("conditions that set env fields need the program's Config (from_conditions(..., config=))")
-    env = cached_trainer(config).env
+    env = envs.spec(config).env
     return {k: float(v) for k, v in getattr(env, "default_params", dict)().items()}
 
 
@@ -174,8 +174,7 @@ def _condition_env(config: Optional[Config], condition: Dict[str, Any]) -> Dict[
         return {}
     if config is None:
         raise ValueError(f"condition {condition.get('name')!r} sets env fields: from_conditions needs config=")
-    from sra import envs
-    env = cached_trainer(config).env
+    env = envs.spec(config).env
     traced = tuple(getattr(env, "traced_params", ()))
     if not traced:
         raise ValueError(f"env {config.env!r} has no fields that can vary per learner; condition "
@@ -223,7 +222,7 @@ def coincidences(config: Config, learners: Learners) -> List[Tuple[List[str], st
     """[(condition names, why)] of `coinciding_conditions`."""
     from sra.curricula import CURRICULA
     h = jax.device_get(learners.hyper)
-    active = {c.name for c in cached_trainer(config).curricula}
+    active = {c.name for c in curricula.active(config)}
     groups: Dict[tuple, List[int]] = {}
     for ci in range(len(learners.conditions)):
         rows = np.flatnonzero(learners.condition == ci)

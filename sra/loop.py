@@ -83,7 +83,7 @@ def check_hyper(config: Config, hyper: Hyper) -> None:
     """Host-side check of the traced env, curriculum, goal and maturation parameters (any leading learner axis): a
     ValueError naming the value, before anything is compiled."""
     ppo.check_hyper(config, hyper)
-    _check_curricula(config, hyper, cached_trainer(config).env)
+    _check_curricula(config, hyper, envs.spec(config).env)
 
 
 def make_env(config: Config):

@@ -261,8 +261,8 @@ def default_summary_freq(config: Config) -> int:
     """Learner steps per summary bin: ML-Agents' 50K gives the paper's 20 summaries in its 5M-6M window; shorter
     runs keep ~20 summaries in their last sixth, and a bin always spans a whole episode of every env (fixed-length
     episodes), so no bin is empty and no figure blank."""
-    from sra.loop import cached_trainer
-    length = getattr(cached_trainer(config).env, "fixed_episode_length", None) or 1
+    from sra import envs
+    length = envs.spec(config).fixed_episode_length or 1
     episode = math.ceil(length * config.num_envs / config.buffer_size) * config.buffer_size  # whole updates
     return int(min(50_000, max(config.buffer_size, config.total_steps // 120, episode)))
 

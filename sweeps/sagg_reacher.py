@@ -80,8 +80,8 @@ def learners(base, seeds, config=None, options=None):
 def eval_goal_set(config) -> np.ndarray:
     """The 64 held-out goals: uniform over the reachable part of the goal box, of their own seed
     (`GoalTask.held_out_goals`)."""
-    from sra.loop import cached_trainer
-    return cached_trainer(config).env.held_out_goals(NUM_TEST_GOALS)
+    from sra import envs
+    return envs.spec(config).env.held_out_goals(NUM_TEST_GOALS)
 
 
 def on_chunk(config, learners_table, run_dir: Optional[str]):

@@ -4,13 +4,89 @@ statistics, batched; 2 learners x 2 envs under jit(vmap), as the loop runs it) w
 two episodes, and records what the loop and the renderer read; every test below reads that one recording.
 """
 
+import contextlib
+import dataclasses
+
 import jax
+import jax.numpy as jnp
+import mujoco
 import numpy as np
 import pytest
+from brax.envs.base import State
+from mujoco import mjx
 
 from sra import agent, envs, render
-from sra.envs.base import LOOP, episode_stats_of, loop_inputs_of
+from sra.envs.base import LOOP, EpisodeStat, MjxTask, episode_stats_of, loop_inputs_of
 from sra.envs.wrappers import wrap_for_training
+
+PENDULUM_XML = """
+<mujoco>
+  <option timestep="0.02"/>
+  <worldbody>
+    <light pos="0 0 3" dir="0 0 -1"/>
+    <geom type="plane" size="2 2 0.1" rgba="0.8 0.8 0.8 1"/>
+    <body pos="0 0 1">
+      <joint name="hinge" type="hinge" axis="0 1 0" damping="0.05"/>
+      <geom type="capsule" fromto="0 0 0 0 0 -0.5" size="0.04" rgba="0.2 0.4 0.9 1"/>
+    </body>
+  </worldbody>
+  <actuator><motor joint="hinge" gear="2" ctrlrange="-1 1"/></actuator>
+</mujoco>
+"""
+
+
+@dataclasses.dataclass(frozen=True)
+class PendulumConfig:
+    dt: float = 0.02
+    substeps: int = 2
+    episode_length: int = 200
+
+    def validate(self):
+        return self
+
+
+class TaskOnlyPendulum(MjxTask):
+    """An env as a new contributor writes it: its task alone (`reset_task`, `step_task`; no rng, clock,
+    truncation, loop inputs or zero metrics), the rest kept by `MjxTask`."""
+
+    episode_stats = (EpisodeStat("upright", "cos", per="length", label="mean cos(angle)"),)
+    step_metrics = ("cos",)
+
+    def __init__(self, config=PendulumConfig()):
+        super().__init__(config, mujoco.MjModel.from_xml_string(PENDULUM_XML))
+        self._data0 = mjx.put_data(self.mj_model, mujoco.MjData(self.mj_model))
+
+    @property
+    def action_size(self):
+        return 1
+
+    def reset_task(self, key):
+        data = self._data0.replace(qpos=jax.random.uniform(key, (1,), minval=-0.5, maxval=0.5))
+        return State(data, self._obs(data, {}), jnp.float32(0.0), jnp.float32(0.0), {}, {})
+
+    def step_task(self, state, action):
+        data = self.simulate(state.pipeline_state.replace(ctrl=jnp.clip(action, -1.0, 1.0)))[0]
+        cos = jnp.cos(data.qpos[0])
+        return state.replace(pipeline_state=data, obs=self._obs(data, state.info), reward=-cos,
+                             metrics=dict(state.metrics, cos=cos))
+
+    def _obs(self, data, info):
+        return jnp.concatenate([jnp.cos(data.qpos), jnp.sin(data.qpos), data.qvel]).astype(jnp.float32)
+
+
+TASK_ONLY = "task_only_pendulum"
+"""Registered only while its fixture instance runs (so no other test module sees it)."""
+
+
+@contextlib.contextmanager
+def registered_task_only():
+    envs.register(TASK_ONLY, TaskOnlyPendulum, PendulumConfig, {"paper": {}})
+    try:
+        yield
+    finally:
+        for table in (envs._REGISTRY, envs._LEARNER, envs._NOTES):
+            table.pop(TASK_ONLY, None)
+        envs._spec.cache_clear()
 
 BATCH = 2
 LEARNERS = 2
@@ -24,9 +100,16 @@ def short_env(name):
     return envs.make(name, episode_length=SHORT) if length is not None and length > SHORT else env
 
 
-@pytest.fixture(scope="module", params=envs.names())
+@pytest.fixture(scope="module", params=envs.names() + (TASK_ONLY,))
 def recorded(request):
-    env = short_env(request.param)
+    with contextlib.ExitStack() as stack:
+        if request.param == TASK_ONLY:
+            stack.enter_context(registered_task_only())
+        yield _record(request.param)
+
+
+def _record(name):
+    env = short_env(name)
     stack = wrap_for_training(env, BATCH)
     length = getattr(env.config, "episode_length", SHORT)
     steps = 2 * length + 1
@@ -49,9 +132,9 @@ def recorded(request):
     # Two learners x BATCH envs under jit(vmap(...)), as the training loop runs the stack; the tests read learner 0
     # and check that the other learner's randomness differs.
     first, last, out = jax.device_get(jax.jit(jax.vmap(run))(jax.random.split(jax.random.PRNGKey(0), LEARNERS)))
-    assert not np.array_equal(out["reward"][0], out["reward"][1]), request.param
+    assert not np.array_equal(out["reward"][0], out["reward"][1]), name
     learner0 = lambda tree: jax.tree.map(lambda x: x[0], tree)  # noqa: E731
-    return request.param, env, length, learner0(first), learner0(last), learner0(out)
+    return name, env, length, learner0(first), learner0(last), learner0(out)
 
 
 def test_reset_and_step_shapes(recorded):
@@ -115,3 +198,47 @@ def test_renders_a_frame_that_is_not_blank(gl, recorded):
     frame = render.frames(env, traj, 64, 48, steps=[1])[0]
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8, name
     assert frame.std() > 5.0, f"{name}: a blank frame (std {frame.std():.2f})"
+
+
+def test_spec_describes_the_env_without_a_trainer(recorded):
+    """`envs.spec` gives host code the env's declarations (what the CLI, the learner table and the summary bins
+    read) from the env object alone: nothing of a trainer is built."""
+    from sra import loop, sweep
+    from sra.config import preset
+    name, env, _, first, _, _ = recorded
+    s = envs.spec(name, episode_length=SHORT) if getattr(env.config, "episode_length", None) == SHORT else \
+        envs.spec(name)
+    assert s.observation_size == first.obs.shape[-1] == env.observation_size, name
+    assert s.action_size == env.action_size and s.episode_stats == episode_stats_of(env), name
+    assert s.loop_inputs == tuple(loop_inputs_of(env)) and s.fixed_episode_length == env.fixed_episode_length, name
+    assert envs.spec(name) is envs.spec(name), "cached per env config"
+    cfg, hyper = preset("tiny", env=name)
+    loop.cached_trainer.cache_clear()
+    sweep.default_summary_freq(cfg)
+    sweep.coinciding_conditions(cfg, sweep.grid(hyper, seeds=[0, 1]))
+    assert loop.cached_trainer.cache_info().currsize == 0, "host metadata built a trainer"
+
+
+def test_the_base_keeps_the_contract_of_a_task_only_env():
+    """What the base adds to a task's reset and step: a key, the clock, truncation at the limit only, the loop
+    inputs' defaults, the NaN guard."""
+    with registered_task_only():
+        env = envs.make(TASK_ONLY, episode_length=3)
+        s = env.reset(jax.random.PRNGKey(0))
+        assert int(s.info["t"]) == 0 and float(s.info["truncation"]) == 0.0 and s.info[LOOP] == {}
+        assert set(s.metrics) == {"cos", "nonfinite"} and env.observation_size == 3
+        step = jax.jit(env.step)
+        for t in (1, 2, 3):
+            s = step(s, jnp.ones(1))
+            assert int(s.info["t"]) == t and float(s.done) == float(s.info["truncation"]) == float(t == 3)
+        # A task that ends the episode itself: done, but no truncation (a termination: nothing to bootstrap).
+        ended = env.step_task
+        env.step_task = lambda state, action: ended(state, action).replace(done=jnp.float32(1.0))
+        s1 = env.step(env.reset(jax.random.PRNGKey(1)), jnp.zeros(1))
+        assert float(s1.done) == 1.0 and float(s1.info["truncation"]) == 0.0
+        # Non-finite physics: done, zero observation and reward, flagged.
+        env.step_task = lambda state, action: ended(state, action).replace(
+            pipeline_state=state.pipeline_state.replace(qvel=jnp.full((1,), jnp.nan)))
+        s2 = env.step(env.reset(jax.random.PRNGKey(1)), jnp.zeros(1))
+        assert float(s2.done) == 1.0 and float(s2.metrics["nonfinite"]) == 1.0 and float(s2.reward) == 0.0
+        assert np.all(np.asarray(s2.obs) == 0) and float(s2.info["truncation"]) == 0.0

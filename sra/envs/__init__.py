@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable, Dict, Optional, Tuple
+import functools
+from typing import Any, Callable, Dict, NamedTuple, Optional, Tuple
 
 from sra.envs import goal_reacher, point_mass, reacher, walker
 from sra.errors import check_known
@@ -111,3 +112,40 @@ def make(name: str, preset: str = "paper", **overrides):
     env_cls = _REGISTRY[name][0] if name in _REGISTRY else None
     config = make_config(name, preset, **overrides)
     return env_cls(config)
+
+
+class Spec(NamedTuple):
+    """What host code reads of a run's env, without a trainer (no networks, curricula or compiled functions): the
+    env object itself (its host-side helpers: `held_out_goals`, `encode_params` / `decode_params`,
+    `default_params`) and its declarations."""
+
+    name: str
+    env: Any
+    observation_size: int
+    action_size: int
+    fixed_episode_length: Optional[int]
+    """Decisions every episode lasts, if all do (else None)."""
+    episode_stats: Tuple[Any, ...]
+    """`return`, `length` and the env's declared `EpisodeStat`s (`sra.envs.base.episode_stats_of`)."""
+    traced_params: Tuple[str, ...]
+    loop_inputs: Tuple[str, ...]
+    """The names of the values the training loop may write into `info['loop']`."""
+    goal_conditioned: bool
+
+
+def spec(config, preset: str = "paper", **overrides) -> Spec:
+    """The env of a training `Config` (its `env`, `env_preset` and `env_overrides`), or of an env name with a
+    preset and field overrides: built once per distinct env config in a process (cached), never compiled."""
+    if isinstance(config, str):
+        return _spec(config, preset, tuple(sorted(overrides.items())))
+    return _spec(config.env, config.env_preset, tuple(sorted(config.env_kwargs().items())))
+
+
+@functools.lru_cache(maxsize=32)
+def _spec(name: str, preset: str, overrides: tuple) -> Spec:
+    from sra.envs.base import episode_stats_of, loop_inputs_of
+    env = make(name, preset, **dict(overrides))
+    return Spec(name=name, env=env, observation_size=int(env.observation_size), action_size=int(env.action_size),
+                fixed_episode_length=getattr(env, "fixed_episode_length", None),
+                episode_stats=episode_stats_of(env), traced_params=tuple(getattr(env, "traced_params", ())),
+                loop_inputs=tuple(loop_inputs_of(env)), goal_conditioned=bool(getattr(env, "goal_conditioned", False)))

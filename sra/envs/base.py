@@ -19,8 +19,9 @@ Every sra env is a brax `Env` (`reset(rng) -> State`, `step(state, action) -> St
 
 What the loop and the wrappers read of every state (`reset` puts it there, `step` keeps it): `info["rng"]` (the
 auto-reset draws the next episode's key from it), `info["truncation"]` (1 where the decision hit the time limit),
-`info["loop"]` with the declared loop inputs, and `metrics` with the declared `step_metrics` and the signals the
-`episode_stats` sum; reset and step states share one structure. tests/test_env_contract.py checks every registered
+`info["loop"]` with the declared loop inputs, and `metrics` with the declared `step_metrics`, `nonfinite` and the
+signals the `episode_stats` sum; reset and step states share one structure. An env may write only its task
+(`reset_task`, `step_task`) and leave all of this to `MjxTask.reset` / `MjxTask.step`. tests/test_env_contract.py checks every registered
 env against this.
 
 `MjxTask` (after Playground's `MjxEnv`) holds what every MJX task shares: the model and its MJX copy, `dt`, the
@@ -141,8 +142,12 @@ class MjxTask(Env):
 
     # ------------------------------------------------------------------ brax Env interface
     @property
-    @abc.abstractmethod
-    def observation_size(self) -> int: ...
+    def observation_size(self) -> int:
+        """The observation's length, from the shapes of a `reset` (nothing runs; cached per env)."""
+        size = self.__dict__.get("_observation_size")
+        if size is None:
+            size = self._observation_size = int(jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs.shape[-1])
+        return size
 
     @property
     @abc.abstractmethod
@@ -204,6 +209,63 @@ class MjxTask(Env):
 
     def zero_metrics(self) -> Dict[str, jax.Array]:
         return {k: jnp.float32(0.0) for k in self.step_metrics}
+
+    # ------------------------------------------------------------------ the contract, kept by the base
+    # An env either writes `reset` and `step` itself, keeping the whole contract (the built-in envs do), or writes
+    # only its task, `reset_task` and `step_task`, and the base's `reset` / `step` below keep the rest.
+    def reset(self, rng: jax.Array) -> State:
+        """`reset_task(key)`, then what the loop and the wrappers read and the task left out: `info['rng']` (a key
+        of its own, split from `rng`), the episode clock `info['t']` = 0, `info['truncation']` = 0, the declared
+        loop inputs' defaults under `info['loop']` (the task's own values kept) and zero `step_metrics` (the
+        task's own kept)."""
+        rng, key = jax.random.split(rng)
+        state = self.reset_task(key)
+        info = dict(state.info)
+        info.setdefault("rng", rng)
+        info.setdefault("t", jnp.int32(0))
+        info.setdefault("truncation", jnp.float32(0.0))
+        info[LOOP] = {**self.loop_inputs(), **dict(info.get(LOOP, {}))}
+        metrics = {"nonfinite": jnp.float32(0.0), **self.zero_metrics(), **dict(state.metrics)}
+        return state.replace(info=info, metrics=metrics)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """`step_task(state, action)` (its `done` says only whether the task ended the episode: a termination),
+        then the episode clock: `info['t']` advances and wraps at `config.episode_length`, `info['truncation']`
+        is 1 where the decision hit the limit (not where the task ended it), `done` is 1 at either. A decision that
+        left the physics non-finite ends the episode with a zero observation and reward (`metrics['nonfinite']`
+        says so)."""
+        nxt = self.step_task(state, action)
+        nonfinite = self.nonfinite(nxt.pipeline_state)
+        t, truncated = self.clock(state.info, nonfinite, ended=nxt.done > 0)
+        f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+        info = dict(nxt.info, t=t, truncation=f32(truncated))
+        metrics = dict(nxt.metrics, nonfinite=f32(nonfinite))
+        done = f32((nxt.done > 0) | truncated | nonfinite)
+        return nxt.replace(obs=jnp.where(nonfinite, 0.0, nxt.obs), reward=f32(jnp.where(nonfinite, 0.0, nxt.reward)),
+                           done=done, info=info, metrics=metrics)
+
+    def reset_task(self, key: jax.Array) -> State:
+        """The task's own reset (with the base's `reset`): physics, observation and the task's info and metrics."""
+        raise NotImplementedError(f"{type(self).__name__} must define reset (the whole contract) or reset_task "
+                                  "(its task alone; the base keeps the rest)")
+
+    def step_task(self, state: State, action: jax.Array) -> State:
+        """The task's own step (with the base's `step`): physics, observation, reward, the task's metrics and
+        `done` = 1 where the task ended the episode (a fall, say); the clock, truncation and NaN guard are the
+        base's."""
+        raise NotImplementedError(f"{type(self).__name__} must define step (the whole contract) or step_task "
+                                  "(its task alone; the base keeps the rest)")
+
+    def simulate(self, data: mjx.Data, xs=None, before=None, after=None):
+        """A decision's physics: `decision_substeps` MJX steps (or one per row of `xs`) under one `lax.scan`.
+        `before(data, x) -> data` runs ahead of each step (e.g. set `ctrl` from `x`); `after(prev, nxt) -> (nxt,
+        out)` after it (e.g. clamp velocities, record a position: `mjx.step` runs the forward pass at the step's
+        start, so `nxt`'s kinematics are `prev`'s pose). Returns (data, outs), outs None without `after`."""
+        def body(d, x):
+            nxt = mjx.step(self.mjx_model, d if before is None else before(d, x))
+            return (nxt, None) if after is None else after(d, nxt)
+
+        return jax.lax.scan(body, data, xs, length=None if xs is not None else self.decision_substeps)
 
     # ------------------------------------------------------------------ shared pieces
     @staticmethod

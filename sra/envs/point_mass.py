@@ -156,7 +156,7 @@ class PointMass(GoalTask):
         cfg, info = self.config, state.info
         before = state.pipeline_state
         data = before.replace(ctrl=jnp.clip(action, -1.0, 1.0))
-        data = jax.lax.scan(lambda d, _: (mjx.step(self.mjx_model, d), None), data, None, length=cfg.substeps)[0]
+        data = self.simulate(data)[0]
         nonfinite = self.nonfinite(data)
         pos, goal = data.qpos[:2], info["goal"]
         dist = jnp.linalg.norm(pos - goal)

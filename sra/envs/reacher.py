@@ -357,13 +357,12 @@ class Arm:
         xfrc = xfrc.at[self._upper, 3:5].set(action[:2]).at[self._fore, 3:5].set(action[2:])
         data = data.replace(xfrc_applied=xfrc)
 
-        def physics_step(d, _):
-            d = mjx.step(self.mjx_model, d)
+        def after(_, d):
             d = d.replace(qvel=self._clamp_swing_rate(d.qvel, max_angular_velocity))
             # mjx.step runs the forward pass before integrating: site_xpos is the state at this step's start.
             return d, d.site_xpos[self._hand]
 
-        data, hands = jax.lax.scan(physics_step, data, None, length=cfg.substeps)
+        data, hands = self.simulate(data, after=after)
         # Positions after the last integration (the observation's and the touch test's final state).
         data = mjx.kinematics(self.mjx_model, data)
         hand = data.site_xpos[self._hand]

@@ -361,7 +361,7 @@ class Walker(MjxTask):
         if cfg.energy_penalty:
             data, energy = self._simulate_with_energy(data)
         else:
-            data = jax.lax.scan(lambda d, _: (mjx.step(self.mjx_model, d), None), data, None, length=cfg.substeps)[0]
+            data = self.simulate(data)[0]
         data = mjx.kinematics(self.mjx_model, data)  # positions after the last integration
         nonfinite = self.nonfinite(data)
 
@@ -397,12 +397,7 @@ class Walker(MjxTask):
         integrating, so its `qfrc_actuator` (the servo torques in joint space, zero on the free joint) is the
         torque applied over the step, paired with the velocity of that same state."""
         dt = jnp.float32(self.config.dt)
-
-        def physics_step(d, _):
-            nxt = mjx.step(self.mjx_model, d)
-            return nxt, dt * jnp.sum(jnp.abs(nxt.qfrc_actuator * d.qvel))
-
-        data, work = jax.lax.scan(physics_step, data, None, length=self.config.substeps)
+        data, work = self.simulate(data, after=lambda d, nxt: (nxt, dt * jnp.sum(jnp.abs(nxt.qfrc_actuator * d.qvel))))
         return data, jnp.sum(work)
 
     # ------------------------------------------------------------------ pieces shared with WalkerPrimitives
@@ -526,12 +521,9 @@ class WalkerPrimitives(Walker, GoalTask):
         info = state.info
         before = state.pipeline_state
 
-        def physics_step(d, target):
-            d = mjx.step(self.mjx_model, d.replace(ctrl=target))
-            # mjx.step runs the forward pass before integrating: xmat is the pose at this step's start.
-            return d, heading(d.xmat[self._torso])
-
-        data, headings = jax.lax.scan(physics_step, before, self.primitive_targets(action))
+        # mjx.step runs the forward pass before integrating: xmat is the pose at each step's start.
+        data, headings = self.simulate(before, self.primitive_targets(action), before=lambda d, target: d.replace(
+            ctrl=target), after=lambda _, nxt: (nxt, heading(nxt.xmat[self._torso])))
         data = mjx.kinematics(self.mjx_model, data)  # the pose after the last integration
         nonfinite = self.nonfinite(data)
 
