@@ -9,6 +9,7 @@ the energy runs on CPU MuJoCo."""
 
 import copy
 import json
+import pathlib
 
 import jax
 import jax.numpy as jnp
@@ -234,3 +235,17 @@ def test_smoke_run_trains_the_penalised_walker_and_reports(run):
     late = wcp.late_values(m["energy"])
     first = np.flatnonzero(m["condition"] == 0)
     assert f"{np.nanmean(late[first]):.3g} ± {np.nanstd(late[first], ddof=1):.2g}" in report
+
+
+def test_the_committed_gpu_study_reanalyses_to_its_report(tmp_path):
+    """results/walker_critical_period_gpu (160 learners, stopped at 3.5M of 4M steps) re-analyses to the committed
+    REPORT.md, which says where the run stopped instead of calling it a smoke run."""
+    import shutil
+    src = pathlib.Path(__file__).resolve().parents[1] / "results" / "walker_critical_period_gpu"
+    for name in ("config.json", "metrics.npz"):
+        shutil.copy(src / name, tmp_path / name)
+    wcp.analyse(str(tmp_path))
+    report = (tmp_path / "REPORT.md").read_text()
+    assert report == (src / "REPORT.md").read_text()
+    assert "**Stopped at 3,507,200 of the planned 4,000,000 learner steps**" in report
+    assert "Smoke-sized" not in report
