@@ -300,6 +300,24 @@ def test_reward_terms_on_a_hand_made_state():
         envs.make("goal_reacher", near_reward=-1.0)
 
 
+def test_hand_velocity_observation_on_a_hand_made_state():
+    """`hand_velocity_obs` appends the hand's world velocity: the derivative of the hand's position along the
+    joint velocities (a finite difference of forward kinematics), and nothing changes without it."""
+    env = envs.make("goal_reacher", hand_velocity_obs=True)
+    plain = envs.make("goal_reacher")
+    assert env.observation_size == 38 and plain.observation_size == 35
+    qpos, qvel = np.array([0.3, -0.4, 0.8, 0.2]), np.array([0.7, -1.1, 0.5, 1.3])
+    s = env.with_qpos(env.reset(jax.random.PRNGKey(0)), qpos, qvel)
+    eps = 1e-3
+    ahead = env.with_qpos(s, qpos + eps * qvel, qvel)
+    numeric = (np.asarray(env.hand_position(ahead)) - np.asarray(env.hand_position(s))) / eps
+    got = np.asarray(s.obs[35:38])
+    np.testing.assert_allclose(got, numeric, rtol=2e-2, atol=2e-2)
+    assert np.linalg.norm(got) > 1.0  # a real velocity, not zeros
+    p = plain.with_qpos(plain.reset(jax.random.PRNGKey(0)), qpos, qvel)
+    np.testing.assert_allclose(np.asarray(s.obs[:35]), np.asarray(p.obs), rtol=1e-6, atol=1e-6)
+
+
 def test_maturation_opens_any_number_of_joint_groups():
     """An env with three joint groups gets three ranges, proximal first, and one range metric per group; the
     arm's two groups keep exactly the two declared rates."""

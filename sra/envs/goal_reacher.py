@@ -85,6 +85,9 @@ class GoalReacherConfig(ReacherConfig):
     ("success while near", the sparse reward of goal-conditioned RL benchmarks such as JaxGCRL's); 0 = off."""
     distance_coef: float = 0.01
     """Dense shaping: −distance_coef × |goal − hand| every decision."""
+    hand_velocity_obs: bool = False
+    """Append the hand's world velocity (3 values, from the joint velocities) to the observation (35 -> 38): the
+    arm's observation has the segments' velocities but not the hand's, which a reach toward a goal acts on."""
 
     def validate(self) -> "GoalReacherConfig":
         super().validate()
@@ -125,7 +128,7 @@ class GoalReacher(Arm, GoalTask):
 
     @property
     def observation_size(self) -> int:
-        return 35
+        return 38 if self.config.hand_velocity_obs else 35
 
     def loop_inputs(self) -> dict:
         """The goal sampler's `goal_pending` and the curriculum's movement-penalty coefficient."""
@@ -260,7 +263,17 @@ class GoalReacher(Arm, GoalTask):
     def _obs(self, data, info: dict) -> jax.Array:
         hand = data.site_xpos[self._hand]
         goal = info["goal"]
-        return jnp.concatenate(self._arm_obs(data) + [goal, hand, goal - hand]).astype(jnp.float32)
+        extra = [self.hand_velocity(data)] if self.config.hand_velocity_obs else []
+        return jnp.concatenate(self._arm_obs(data) + [goal, hand, goal - hand] + extra).astype(jnp.float32)
+
+    def hand_velocity(self, data) -> jax.Array:
+        """[3] the hand's world velocity: the elbow's plus the forearm's rotation about it (serial hinges)."""
+        axis, anchor, qvel = data.xaxis, data.xanchor, data.qvel
+        w_upper = axis[0] * qvel[0] + axis[1] * qvel[1]
+        w_fore = w_upper + axis[2] * qvel[2] + axis[3] * qvel[3]
+        shoulder, elbow = anchor[0], anchor[2]
+        v_elbow = jnp.cross(w_upper, elbow - shoulder)
+        return v_elbow + jnp.cross(w_fore, data.site_xpos[self._hand] - elbow)
 
 
 def held_out_goals(env: GoalReacher, n: int = 32, seed: int = 0, inner: float = 3.0, margin: float = 1.0) -> np.ndarray:
