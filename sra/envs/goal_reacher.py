@@ -126,10 +126,6 @@ class GoalReacher(Arm, GoalTask):
         self.reach = float(np.linalg.norm(m.body_pos[self._fore]) + np.linalg.norm(m.site_pos[self._hand]))
         self._lo, self._hi = self._glo, self._ghi
 
-    @property
-    def observation_size(self) -> int:
-        return 38 if self.config.hand_velocity_obs else 35
-
     def loop_inputs(self) -> dict:
         """The goal sampler's `goal_pending` and the curriculum's movement-penalty coefficient."""
         return {"goal_pending": jnp.zeros((3,), jnp.float32), "penalty_coef": jnp.float32(self.config.move_penalty)}

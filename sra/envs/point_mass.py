@@ -103,10 +103,6 @@ class PointMass(GoalTask):
         self._data0 = mjx.put_data(self.mj_model, mujoco.MjData(self.mj_model), device=local_device())
 
     @property
-    def observation_size(self) -> int:
-        return 8
-
-    @property
     def action_size(self) -> int:
         return 2
 

@@ -440,10 +440,6 @@ class SequentialReacher(Arm, MjxTask):
         self._log_probs = jnp.log(jnp.asarray(probs, dtype=jnp.float32))
         self._params = {k: jnp.float32(v) for k, v in config_params(config).items()}
 
-    @property
-    def observation_size(self) -> int:
-        return 37
-
     # ------------------------------------------------------------------ declarations
     def loop_inputs(self) -> dict:
         """The curriculum's movement-penalty coefficient (`reset` puts `config.move_penalty`) and this learner's

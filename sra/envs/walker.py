@@ -339,10 +339,6 @@ class Walker(MjxTask):
 
     # ------------------------------------------------------------------ brax Env interface
     @property
-    def observation_size(self) -> int:
-        return 28
-
-    @property
     def action_size(self) -> int:
         return len(JOINTS)
 
