@@ -8,13 +8,6 @@ within a module through module-scoped fixtures instead, and each module's compil
 fresh per-session cache back on (shared with the subprocesses the tests start) for local iteration. sra-play's own
 cache (`--compile-cache`, default under ~/.cache) is off for the suite too (`SRA_COMPILE_CACHE=""`, inherited by
 subprocesses); test_agent checks it with a cache of its own.
-
-XLA:CPU code generation at LLVM optimisation level 0 (`--xla_backend_optimization_level=0`, inherited by the
-subprocesses the tests start): most of the suite's time is compiling many small programs, which LLVM's
-optimisation passes slow for no gain at the tests' sizes. It changes float results at the level of rounding
-(vectorised sums in another order), so the golden-run test, whose reference was recorded at XLA's default, runs
-its cases in subprocesses with the caller's own XLA_FLAGS (`ORIGINAL_XLA_FLAGS`). `SRA_TEST_XLA_DEFAULT=1` keeps
-XLA's default code generation for the whole suite.
 """
 
 import gc
@@ -24,9 +17,6 @@ import tempfile
 import pytest
 
 os.environ["SRA_COMPILE_CACHE"] = ""
-ORIGINAL_XLA_FLAGS = os.environ.setdefault("SRA_TEST_ORIGINAL_XLA_FLAGS", os.environ.get("XLA_FLAGS", ""))
-if os.environ.get("SRA_TEST_XLA_DEFAULT") != "1" and "xla_backend_optimization_level" not in ORIGINAL_XLA_FLAGS:
-    os.environ["XLA_FLAGS"] = (ORIGINAL_XLA_FLAGS + " --xla_backend_optimization_level=0").strip()
 if os.environ.get("SRA_TEST_JAX_CACHE") == "1":
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="sra-test-jax-cache-"))
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")

@@ -16,13 +16,11 @@ count: loose enough for float drift, far too tight for a change to the loss, the
 The other four cases keep rtol 2e-4 (under mujoco-mjx 4.2.0 goal_reacher moved by at most 8e-6 of a scale)."""
 
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from golden.make_golden import CASES  # tests/golden (pytest puts tests/ on sys.path)
+from golden.make_golden import CASES, run_case  # tests/golden (pytest puts tests/ on sys.path)
 
 GOLDEN = os.path.join(os.path.dirname(os.path.abspath(__file__)), "golden", "first_updates.npz")
 RENAMED = {"range_shoulder": "range_proximal", "range_elbow": "range_distal", "entropy_coef": "entropy_coef_now"}
@@ -48,22 +46,9 @@ def golden():
         return {k: npz[k] for k in npz.files}
 
 
-def run_case_at_default_codegen(case: str, tmp_path) -> dict:
-    """The case's metrics from a fresh process with the caller's XLA_FLAGS: the reference was recorded at XLA's
-    default code generation, and the rest of the suite compiles at optimisation level 0 (conftest.py)."""
-    out = tmp_path / f"{case}.npz"
-    code = ("import sys, numpy as np; sys.path.insert(0, sys.argv[1]); from golden.make_golden import run_case; "
-            "np.savez(sys.argv[3], **run_case(sys.argv[2]))")
-    env = dict(os.environ, XLA_FLAGS=os.environ.get("SRA_TEST_ORIGINAL_XLA_FLAGS", ""))
-    subprocess.run([sys.executable, "-c", code, os.path.dirname(os.path.abspath(__file__)), case, str(out)],
-                   env=env, check=True)
-    with np.load(out) as npz:
-        return {k: npz[k] for k in npz.files}
-
-
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_first_updates_match_the_recorded_run(golden, case, tmp_path):
-    got = run_case_at_default_codegen(case, tmp_path)
+def test_first_updates_match_the_recorded_run(golden, case):
+    got = run_case(case)
     want = {k.split("/", 1)[1]: v for k, v in golden.items() if k.startswith(case + "/")}
     assert want, f"no golden data for {case}"
     compared = 0
