@@ -263,13 +263,9 @@ class GoalReacher(Arm, GoalTask):
         return jnp.concatenate(self._arm_obs(data) + [goal, hand, goal - hand] + extra).astype(jnp.float32)
 
     def hand_velocity(self, data) -> jax.Array:
-        """[3] the hand's world velocity: the elbow's plus the forearm's rotation about it (serial hinges)."""
-        axis, anchor, qvel = data.xaxis, data.xanchor, data.qvel
-        w_upper = axis[0] * qvel[0] + axis[1] * qvel[1]
-        w_fore = w_upper + axis[2] * qvel[2] + axis[3] * qvel[3]
-        shoulder, elbow = anchor[0], anchor[2]
-        v_elbow = jnp.cross(w_upper, elbow - shoulder)
-        return v_elbow + jnp.cross(w_fore, data.site_xpos[self._hand] - elbow)
+        """[3] the hand's world velocity: the forearm's centre-of-mass velocity plus its rotation about it."""
+        _, _, w_fore, v_fore = self._body_velocities(data)
+        return v_fore + jnp.cross(w_fore, data.site_xpos[self._hand] - data.xipos[self._fore])
 
 
 def held_out_goals(env: GoalReacher, n: int = 32, seed: int = 0, inner: float = 3.0, margin: float = 1.0) -> np.ndarray:
