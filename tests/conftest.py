@@ -27,8 +27,9 @@ def _drop_compiled_programs():
     """After each test module: forget its jitted programs (sra's lru caches and JAX's own)."""
     yield
     import jax
-    from sra import calibrate, loop, programs
+    from sra import calibrate, envs, loop, programs
     calibrate._program.cache_clear()
+    envs._spec.cache_clear()  # the env objects `envs.spec` built (each holds its model's device arrays)
     programs._programs.cache_clear()
     loop.cached_trainer.cache_clear()
     jax.clear_caches()
