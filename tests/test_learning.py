@@ -1,4 +1,5 @@
-"""PPO learns the paper's task on a CPU budget: touches per episode rise well above a random policy's."""
+"""PPO learns on a CPU budget: the paper's task (touches per episode rise well above a random policy's) and the
+smallest goal task (the point mass reaches its held-out goals)."""
 
 import numpy as np
 
@@ -22,3 +23,29 @@ def test_reacher_learns_within_a_cpu_budget():
     # Faster responses, too: decisions from target onset to touch fall.
     rt = res.metrics["response_time"][0]
     assert np.nanmean(rt[-40:]) < 0.8 * np.nanmean(rt[:10])
+
+
+def test_point_mass_learner_reaches_its_held_out_goals():
+    # The smallest goal task checks the goal-conditioned loop itself: the brax learner with oracle goals (uniform
+    # within reach) on the point mass, one seed, 204,800 learner steps (10 updates, about a minute of 2-core CPU).
+    # Its deterministic policy is tested on the env's 64 held-out goals (their own seed, never drawn in training)
+    # before training and after it. In results/goal_reacher_diagnosis (`pm_brax`: 3 seeds) it touched 92-100 % of
+    # them after 102K steps and all of them from 205K on; the untrained policy touches few.
+    from sra.analysis import goals as GA
+    from sra.loop import cached_trainer
+    from sra.programs import compile_programs, pad
+
+    cfg, h = preset("brax", env="point_mass", goals="reachable", total_steps=204_800, updates_per_chunk=10)
+    h = h.replace(penalty=np.float32(0.0), onset=np.float32(0.0))  # no movement-penalty curriculum here
+    learners = sweep.grid(h, seeds=[0])
+    goals = cached_trainer(cfg).env.held_out_goals(64)
+    hook = GA.evaluation_hook(cfg, learners, None, goals)
+    programs = compile_programs(cfg, learners.size)
+    hyper = pad(learners.hyper, programs.padded)
+    untrained = hook(0, programs.init(hyper, pad(learners.keys(), programs.padded)), hyper)["eval_success"][0]
+    res = sweep.run(cfg, learners, None, progress=False, on_chunk=hook)
+    success = res.metrics["eval_success"][0]
+    trained = success[np.isfinite(success)][-1]
+    assert res.metrics["learner_steps"][0][-1] == 204_800
+    assert untrained < 0.5, untrained
+    assert trained >= 0.9, (untrained, trained)
