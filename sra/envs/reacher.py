@@ -51,6 +51,7 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from sra.envs.base import ACTIVE_RGBA, INACTIVE_RGBA, LOOP, EpisodeStat, MjxTask, check_jacobian, local_device
+from sra.envs.hinge_chain import HingeChain, check_dynamics
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "xmls", "reacher.xml")
 
@@ -148,6 +149,10 @@ class ReacherConfig:
     """MJX's mass-matrix path (`sra.envs.base.JACOBIANS`): 'auto' (MuJoCo's choice: dense for this arm), 'dense'
     (a library Cholesky and two triangular solves per physics step: cuSOLVER / cuBLAS kernels on a GPU) or
     'sparse' (MJX's own LDL in plain array ops). The same physics to float rounding, not bitwise."""
+    dynamics: str = "mjx"
+    """The physics step: 'mjx' (MJX's general `mjx.step`) or 'analytic' (`sra.envs.hinge_chain`: this arm's
+    dynamics derived by hand in a few fused array operations, far fewer kernels per step; `jacobian` then has no
+    effect). The same physics to float rounding, not bitwise: opt-in, and recorded results use 'mjx'."""
 
     @property
     def num_targets(self) -> int:
@@ -159,6 +164,7 @@ class ReacherConfig:
 
     def validate(self) -> "ReacherConfig":
         check_jacobian(self.jacobian)
+        check_dynamics(self.dynamics)
         k = self.num_targets
         if k < 2:
             raise ValueError(f"target_angles_deg must give at least 2 targets, got {self.target_angles_deg!r}")
@@ -333,6 +339,7 @@ class Arm:
         d = mujoco.MjData(m)
         mujoco.mj_forward(m, d)
         self._init_data = mjx.put_data(m, d, device=local_device())
+        self._chain = HingeChain(m) if self.config.dynamics == "analytic" else None
 
     @property
     def action_size(self) -> int:
@@ -356,6 +363,8 @@ class Arm:
         # Unity's (50 a0, 0, 50 a1) becomes MuJoCo's (50 a0, 50 a1, 0): Unity's y is up.
         xfrc = xfrc.at[self._upper, 3:5].set(action[:2]).at[self._fore, 3:5].set(action[2:])
         data = data.replace(xfrc_applied=xfrc)
+        if self._chain is not None:
+            return self._simulate_analytic(data, max_angular_velocity)
 
         def after(_, d):
             d = d.replace(qvel=self._clamp_swing_rate(d.qvel, max_angular_velocity))
@@ -368,6 +377,18 @@ class Arm:
         hand = data.site_xpos[self._hand]
         # Hand after each physics step of the decision: the touch is tested at every one, as Unity's trigger.
         hands = jnp.concatenate([hands[1:], hand[None]], axis=0)
+        return data, hands, self.nonfinite(data)
+
+    def _simulate_analytic(self, data: mjx.Data, max_angular_velocity):
+        """`_simulate`'s physics with `HingeChain` (config `dynamics='analytic'`): the same outputs, the data's
+        kinematic fields filled by `HingeChain.fill_kinematics` (what `mjx.kinematics` writes) after the last step."""
+        n = self.decision_substeps
+        qpos, qvel, hands = self._chain.simulate(
+            data.qpos, data.qvel, data.xfrc_applied, n, after=lambda qd: self._clamp_swing_rate(qd, max_angular_velocity),
+            body=int(self.mj_model.site_bodyid[self._hand]), local=self._hand_local)
+        data = self._chain.fill_kinematics(data.replace(qvel=qvel, time=data.time + n * self.config.dt), qpos)
+        hand = data.site_xpos[self._hand]
+        hands = jnp.concatenate([hands[:-1], hand[None]], axis=0)
         return data, hands, self.nonfinite(data)
 
     def _clamp_swing_rate(self, qvel: jax.Array, cap=None) -> jax.Array:
