@@ -144,6 +144,7 @@ SWITCH_LEARNERS = (1, 12)
 SWITCHES = (  # (variant, Config fields): each alone against the default, then all together
     ("default", {}),
     ("sparse mass matrix", {"env_overrides": (("jacobian", "sparse"),)}),  # MJX's LDL instead of cuSOLVER's
+    ("analytic dynamics", {"env_overrides": (("dynamics", "analytic"),)}),  # sra.envs.hinge_chain, not mjx.step
     ("critic one pass", {"critic_one_pass": True}),
     ("rollout unroll 2", {"rollout_unroll": 2}),
     ("rollout unroll 4", {"rollout_unroll": 4}),
@@ -155,7 +156,8 @@ SWITCHES = (  # (variant, Config fields): each alone against the default, then a
 def run_switches(quick: bool = False, learners: Optional[Sequence[int]] = None,
                  variants: Optional[Sequence[str]] = None) -> List[Dict]:
     """The speed switches of issue 25 (`Config.critic_one_pass`, `rollout_unroll`, `sgd_unroll`: the same math,
-    tests/test_loop.py; the env's `jacobian='sparse'`: the same physics to float rounding, tests/test_envs.py),
+    tests/test_loop.py; the env's `jacobian='sparse'` and `dynamics='analytic'`: the same physics to float rounding,
+    tests/test_envs.py and tests/test_hinge_chain.py),
     each against the first variant (default: the default program) in one process on one device."""
     config = bench_config(quick)
     chosen = [(v, f) for v, f in SWITCHES if variants is None or v in variants]

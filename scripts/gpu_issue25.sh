@@ -1,21 +1,48 @@
 #!/bin/bash
 # Issue 25's GPU half in one device-tool call (<= 10 min), the most valuable part first; each part writes its rows
-# as it finishes, so a timeout keeps what was done.
-#   1 profile   a jax.profiler trace of one update at 1 and 400 learners, and of bare mjx.step at the same envs
-#               (scripts/profile_update.py)                                   -> $OUT/profile/{summary.md,json,trace_*}
-#   2 switches  Config.critic_one_pass / rollout_unroll / sgd_unroll against the default (bench switches)
-#   3 stages    where an update's time goes: env, policy passes, GAE, SGD (bench stages)
-#   4 cmdbuf    the train bench with XLA command buffers over while loops and conditionals (a labelled row)
-#                                                                             -> $OUT/bench/{results.json,results.md}
+# as it finishes, so a timeout keeps what was done. PARTS picks and orders them (default: all, in this order):
+#   analytic  the arm's hand-derived dynamics (env dynamics='analytic', sra/envs/hinge_chain.py) against MJX's
+#             step and the sparse mass matrix, at LEARNERS (bench switches)      -> $OUT/bench/{results.json,md}
+#   sweep_analytic  the paper-size sweep (`train.py --sweep critical_period`: 40 learners x 6M steps) with the
+#             analytic dynamics, its wall-clock incl. compile (target <= 3 min)   -> $OUT/bench/sweep_analytic/
+#   profile_analytic  a jax.profiler trace of one analytic update (kernels per decision) -> $OUT/profile/
+#   profile   a trace of one default update and of bare mjx.step at the same envs (2026-12-21: done at 1, 400)
+#   switches  Config.critic_one_pass / rollout_unroll / sgd_unroll against the default (done at 1 learner)
+#   stages    where an update's time goes: env, policy passes, GAE, SGD (done at 1 learner)
+#   cmdbuf    the train bench with XLA command buffers over while loops and conditionals (a labelled row)
 #   bash scripts/gpu_issue25.sh   (carry .whl)        then: BENCHMARKS.md, "Issue 25"
 source scripts/gpu_bench_lib.sh
 L=${LEARNERS:-1,400}
-echo "== $(date +%T) profile (cap 200s)" | tee -a $OUT/bench/log.txt
-timeout $(( $(left) < 200 ? $(left) : 200 )) python scripts/profile_update.py --out $OUT/profile --learners $L 2>&1 \
-  | grep -v -e "Failed to import warp" -e "Failed to import mujoco_warp" | tail -n 20 | tee -a $OUT/bench/log.txt
-rm -rf $OUT/profile/trace_*/plugins/profile/*/*.xplane.pb 2>/dev/null  # the Perfetto json stays; xplane is large
-step 170 --only switches --learners $L
-step 120 --only stages --learners $L
-XLA_FLAGS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,WHILE,CONDITIONAL" \
-  step 120 --only train --learners $L --label "command buffers incl. while, conditional"
+PARTS=${PARTS:-analytic sweep_analytic profile_analytic stages profile switches cmdbuf}
+profile() {  # profile [ARGS for scripts/profile_update.py]
+  local cap=$(( $(left) < 200 ? $(left) : 200 )); [ $cap -lt 60 ] && return
+  echo "== $(date +%T) profile $* (cap ${cap}s)" | tee -a $OUT/bench/log.txt
+  timeout $cap python scripts/profile_update.py --out $OUT/profile "$@" 2>&1 \
+    | grep -v -e "Failed to import warp" -e "Failed to import mujoco_warp" | tail -n 20 | tee -a $OUT/bench/log.txt
+  rm -rf $OUT/profile/trace_*/plugins/profile/*/*.xplane.pb 2>/dev/null  # the Perfetto json stays; xplane is large
+}
+sweep() {  # sweep LABEL [ARGS for train.py]: the paper-size critical-period sweep, timed from the process start
+  local label=$1; shift; local cap=$(( $(left) < 300 ? $(left) : 300 )); [ $cap -lt 60 ] && return
+  local dir=runs/$label t=$(date +%s); rm -rf $dir; mkdir -p $OUT/bench/$label
+  echo "== $(date +%T) $label: python train.py --sweep critical_period $* (cap ${cap}s)" | tee -a $OUT/bench/log.txt
+  timeout -s TERM -k 30 $cap python train.py --sweep critical_period --out $dir --no-progress "$@" 2>&1 \
+    | grep -v -e "Failed to import warp" -e "Failed to import mujoco_warp" > $OUT/bench/$label/train.log
+  echo "== $label: $(( $(date +%s) - t )) s wall-clock incl. start-up and compile (rc ${PIPESTATUS[0]})" \
+    | tee -a $OUT/bench/log.txt $OUT/bench/$label/train.log
+  tail -n 8 $OUT/bench/$label/train.log | tee -a $OUT/bench/log.txt
+  cp $dir/REPORT.md $dir/config.json $dir/progress.csv $OUT/bench/$label/ 2>/dev/null
+}
+for part in $PARTS; do
+  case $part in
+    analytic) step 240 --only switches --learners $L --switches "default,analytic dynamics,sparse mass matrix" ;;
+    sweep_analytic) sweep sweep_analytic --env-set dynamics=analytic ;;
+    profile_analytic) profile --learners 1 --bare 0 --env-set dynamics=analytic ;;
+    profile) profile --learners $L ;;
+    switches) step 170 --only switches --learners $L ;;
+    stages) step 120 --only stages --learners $L ;;
+    cmdbuf) XLA_FLAGS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,WHILE,CONDITIONAL" \
+              step 120 --only train --learners $L --label "command buffers incl. while, conditional" ;;
+    *) echo "unknown part $part" | tee -a $OUT/bench/log.txt ;;
+  esac
+done
 echo "== done at +$(( $(date +%s) - T0 ))s" | tee -a $OUT/bench/log.txt

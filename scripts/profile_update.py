@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import glob
 import gzip
 import json
@@ -102,9 +103,19 @@ def main(argv=None):
     p.add_argument("--learners", default="1", help="comma list of learner counts, e.g. 1,400")
     p.add_argument("--quick", action="store_true", help="32-decision rollouts (a smoke run)")
     p.add_argument("--bare", type=int, default=1024, help="decisions of the bare mjx.step loop (0: none)")
+    p.add_argument("--env-set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="an env config field for the traced update, e.g. dynamics=analytic (repeatable; the bare "
+                        "loop stays MJX's); the traces are named after it")
     args = p.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     config = train_throughput.bench_config(args.quick)
+    overrides = tuple(tuple(kv.split("=", 1)) for kv in args.env_set)
+    bad = [kv for kv in args.env_set if "=" not in kv]
+    if bad:
+        p.error(f"--env-set takes FIELD=VALUE, got {bad[0]!r}")
+    if overrides:
+        config = dataclasses.replace(config, env_overrides=tuple(config.env_overrides) + overrides)
+    suffix = "".join(f"_{v}" for _, v in overrides)
     rows = []
     for n in (int(x) for x in args.learners.split(",")):
         programs = sweep.compile_programs(config, n)
@@ -117,8 +128,9 @@ def main(argv=None):
             carry["update"] += 1
             return metrics
         jax.block_until_ready(one())  # compile + warm up
-        seconds, path = _trace(args.out, f"update_{n}", one)
-        rows.append({"what": "one update", "learners": programs.padded, "seconds": seconds,
+        seconds, path = _trace(args.out, f"update_{n}{suffix}", one)
+        what = "one update" + "".join(f", {k}={v}" for k, v in overrides)
+        rows.append({"what": what, "learners": programs.padded, "seconds": seconds,
                      "decisions": config.rollout_length, "minibatch_steps": config.num_epochs * config.num_minibatches,
                      "summary": summarise(path)})
         print(f"update N={programs.padded}: {seconds:.3f}s traced", flush=True)
