@@ -13,7 +13,10 @@ metric's scale (its value loss; approx_kl by 2.4e-3 in the first update) and fli
 samples (clip_fraction 15/256 -> 14/256). So these two cases are compared within a fraction of each metric's largest
 recorded magnitude, and a count-valued metric (clip_fraction, a share of an update's minibatch samples) within one
 count: loose enough for float drift, far too tight for a change to the loss, the rollout or the optimiser to pass.
-The other four cases keep rtol 2e-4 (under mujoco-mjx 4.2.0 goal_reacher moved by at most 8e-6 of a scale)."""
+The other four cases keep rtol 2e-4 (under mujoco-mjx 4.2.0 goal_reacher moved by at most 8e-6 of a scale), except
+that an element may instead be within 1e-3 of its metric's scale: on an AMD EPYC machine (2026-12-22, same versions,
+the code of the commit that had passed CI) reacher_paper's policy loss moved by 6e-6 at one element, 2.9e-3 of that
+element but 2.8e-4 of the metric's scale, while every other strict case stayed within 5e-5 of a scale."""
 
 import os
 
@@ -29,6 +32,9 @@ CHANGED = {"isi_distance_to_optimal"}
 decisions (an episode without ISI decisions counted as 0 in the per-episode mean before)."""
 CHAOTIC = {"walker": 2e-2, "goal_reacher_mat": 2e-2}
 """Cases compared within this fraction of each metric's largest recorded magnitude (see the module's docstring)."""
+STRICT_SCALE = 1e-3
+"""The other cases: each element within rtol 2e-4, or within this fraction of the metric's largest recorded magnitude
+(an element near zero of a mean of near-cancelling terms, as the policy loss, has no meaningful relative error)."""
 COUNTED = {"clip_fraction"}
 """Metrics that are a count over an update's minibatch samples: compared within one count in a CHAOTIC case."""
 
@@ -63,7 +69,9 @@ def test_first_updates_match_the_recorded_run(golden, case):
             np.testing.assert_allclose(got_key, value, rtol=0, atol=atol, equal_nan=True,
                                        err_msg=f"{case}/{key} (within {CHAOTIC[case]} of its scale {scale:.3g})")
         else:
-            np.testing.assert_allclose(got_key, value, rtol=2e-4, atol=2e-6, equal_nan=True, err_msg=f"{case}/{key}")
+            scale = np.nanmax(np.abs(value)) if np.isfinite(value).any() else 0.0
+            np.testing.assert_allclose(got_key, value, rtol=2e-4, atol=STRICT_SCALE * scale + 2e-6, equal_nan=True,
+                                       err_msg=f"{case}/{key} (rtol 2e-4, or within {STRICT_SCALE} of its scale)")
         compared += 1
     for key in ("return", "policy_loss", "value_loss", "learner_steps"):
         assert key in got, key
