@@ -21,8 +21,8 @@ What the loop and the wrappers read of every state (`reset` puts it there, `step
 auto-reset draws the next episode's key from it), `info["truncation"]` (1 where the decision hit the time limit),
 `info["loop"]` with the declared loop inputs, and `metrics` with the declared `step_metrics`, `nonfinite` and the
 signals the `episode_stats` sum; reset and step states share one structure. An env may write only its task
-(`reset_task`, `step_task`) and leave all of this to `MjxTask.reset` / `MjxTask.step`. tests/test_env_contract.py checks every registered
-env against this.
+(`reset_task`, `step_task`) and leave all of this to `MjxTask.reset` / `MjxTask.step`, as the built-in envs do;
+tests/test_env_contract.py checks every registered env against this.
 
 `MjxTask` (after Playground's `MjxEnv`) holds what every MJX task shares: the model and its MJX copy, `dt`, the
 non-finite check and the episode clock. `GoalTask` adds the goal-space contract SAGG-RIAC and the evaluation
@@ -211,8 +211,8 @@ class MjxTask(Env):
         return {k: jnp.float32(0.0) for k in self.step_metrics}
 
     # ------------------------------------------------------------------ the contract, kept by the base
-    # An env either writes `reset` and `step` itself, keeping the whole contract (the built-in envs do), or writes
-    # only its task, `reset_task` and `step_task`, and the base's `reset` / `step` below keep the rest.
+    # An env writes only its task, `reset_task` and `step_task` (every built-in env does), and the base's `reset`
+    # and `step` below keep the rest; one that overrides `reset` / `step` instead must keep the whole contract.
     def reset(self, rng: jax.Array) -> State:
         """`reset_task(key)`, then what the loop and the wrappers read and the task left out: `info['rng']` (a key
         of its own, split from `rng`), the episode clock `info['t']` = 0, `info['truncation']` = 0, the declared

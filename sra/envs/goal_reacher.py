@@ -142,33 +142,19 @@ class GoalReacher(Arm, GoalTask):
         """Where the attempt stands now in goal space, [..., 3]: the hand (what evaluations compare to goals)."""
         return state.info["hand"]
 
-    # ------------------------------------------------------------------ brax Env interface
-    def reset(self, rng: jax.Array) -> State:
-        rng, k_goal, k_pending = jax.random.split(rng, 3)
+    # ------------------------------------------------------------------ the task (MjxTask keeps the contract)
+    def reset_task(self, key: jax.Array) -> State:
+        k_goal, k_pending = jax.random.split(key)
         data = self._init_data
         hand = data.site_xpos[self._hand]
         goal = self.uniform_goal(k_goal)
-        loop = self.loop_inputs()
-        loop["goal_pending"] = self.uniform_goal(k_pending)
-        info = {
-            "rng": rng,
-            "goal": goal,
-            "start": hand,
-            "best_pos": hand,
-            "best_dist": jnp.linalg.norm(hand - goal),
-            "touched": jnp.bool_(False),
-            "attempt": jnp.int32(0),
-            "t": jnp.int32(0),
-            "truncation": jnp.float32(0.0),
-            "hand": hand,
-            LOOP: loop,
-        }
-        zero = jnp.float32(0.0)
+        info = {"goal": goal, "start": hand, "best_pos": hand, "best_dist": jnp.linalg.norm(hand - goal),
+                "touched": jnp.bool_(False), "attempt": jnp.int32(0), "hand": hand,
+                LOOP: {"goal_pending": self.uniform_goal(k_pending)}}
         metrics = {"goal": goal, "start": hand, "outcome": hand,
                    "competence": G.competence(goal, hand, hand, self.config.competence).astype(jnp.float32),
                    "reachable": self.reachable(goal).astype(jnp.float32)}
-        metrics.update({k: zero for k in STEP_METRICS if k not in metrics})
-        return State(data, self._obs(data, info), zero, zero, metrics, info)
+        return State(data, self._obs(data, info), jnp.float32(0.0), jnp.float32(0.0), metrics, info)
 
     def with_goal(self, state: State, goal: jax.Array) -> State:
         """A new attempt at `goal` [3] (clipped into Y) from the current hand position."""
@@ -181,7 +167,7 @@ class GoalReacher(Arm, GoalTask):
                     **{LOOP: dict(info[LOOP], goal_pending=self.uniform_goal(key))})
         return state.replace(obs=self._obs(state.pipeline_state, info), info=info)
 
-    def step(self, state: State, action: jax.Array) -> State:
+    def step_task(self, state: State, action: jax.Array) -> State:
         cfg = self.config
         info = state.info
         data, hands, nonfinite = self._simulate(state.pipeline_state, action)
@@ -200,11 +186,10 @@ class GoalReacher(Arm, GoalTask):
         near = (dists[k] < cfg.touch_radius) & ~nonfinite
         reward = (jnp.where(touched, cfg.touch_reward, 0.0) + jnp.where(near, cfg.near_reward, 0.0)
                   - cfg.distance_coef * dist - penalty)
-        reward = jnp.where(nonfinite, 0.0, reward)
 
         outcome = best_pos if cfg.outcome == "closest" else hand
         comp = G.competence(goal, outcome, info["start"], cfg.competence)
-        t, truncated = self.clock(info, nonfinite)
+        _, truncated = self.clock(info, nonfinite)  # whether `MjxTask.step` will end the episode at the limit
         retarget = touched & (info["attempt"] + 1 < cfg.goals_per_episode) & ~truncated
         attempt_done = truncated | retarget
 
@@ -222,9 +207,7 @@ class GoalReacher(Arm, GoalTask):
             best_dist=jnp.where(retarget, jnp.linalg.norm(hand - new_goal), best_dist),
             touched=jnp.where(retarget, False, info["touched"] | touched),
             attempt=(info["attempt"] + retarget).astype(jnp.int32),
-            t=t,
             hand=hand,
-            truncation=truncated.astype(jnp.float32),
             **{LOOP: dict(info[LOOP], goal_pending=jnp.where(retarget, self.uniform_goal(key), pending))},
         )
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
@@ -233,12 +216,9 @@ class GoalReacher(Arm, GoalTask):
             "goal": goal, "start": info["start"], "outcome": f32(outcome), "competence": f32(comp),
             "attempt_done": f32(attempt_done), "reachable": f32(self.reachable(goal)), "dist": f32(dist),
             "touched": f32(touched), "displacement": f32(displacement), "penalty": f32(penalty),
-            "nonfinite": f32(nonfinite),
         })
-        obs = jnp.where(nonfinite, 0.0, self._obs(data, new_info))
-        done = (truncated | nonfinite).astype(jnp.float32)
-        return state.replace(pipeline_state=data, obs=obs, reward=f32(reward), done=done, metrics=metrics,
-                             info=new_info)
+        return state.replace(pipeline_state=data, obs=self._obs(data, new_info), reward=f32(reward),
+                             done=jnp.float32(0.0), metrics=metrics, info=new_info)
 
     # ------------------------------------------------------------------ rendering (sra.render)
     render_camera = "oblique"

@@ -130,14 +130,13 @@ class PointMass(GoalTask):
         if mjv_scene is not None:
             add_sphere(mjv_scene, (*np.asarray(scene["goal"], float), 0.0), self.config.touch_radius, GOAL_RGBA)
 
-    def reset(self, rng: jax.Array) -> State:
-        rng, k_goal, k_pending = jax.random.split(rng, 3)
+    def reset_task(self, key: jax.Array) -> State:
+        k_goal, k_pending = jax.random.split(key)
         goal = self.uniform_goal(k_goal)
-        info = {"rng": rng, "goal": goal, "best": jnp.linalg.norm(goal), "best_pos": jnp.zeros(2, jnp.float32),
-                "touched": jnp.bool_(False),
-                "t": jnp.int32(0), "truncation": jnp.float32(0.0), LOOP: {"goal_pending": self.uniform_goal(k_pending)}}
-        metrics = dict(self.zero_metrics(), goal=goal)
-        return State(self._data0, self._obs(self._data0, info), jnp.float32(0.0), jnp.float32(0.0), metrics, info)
+        info = {"goal": goal, "best": jnp.linalg.norm(goal), "best_pos": jnp.zeros(2, jnp.float32),
+                "touched": jnp.bool_(False), LOOP: {"goal_pending": self.uniform_goal(k_pending)}}
+        return State(self._data0, self._obs(self._data0, info), jnp.float32(0.0), jnp.float32(0.0), {"goal": goal},
+                     info)
 
     def with_goal(self, state: State, goal: jax.Array) -> State:
         rng, key = jax.random.split(state.info["rng"])
@@ -148,7 +147,7 @@ class PointMass(GoalTask):
                     **{LOOP: dict(state.info[LOOP], goal_pending=self.uniform_goal(key))})
         return state.replace(obs=self._obs(state.pipeline_state, info), info=info)
 
-    def step(self, state: State, action: jax.Array) -> State:
+    def step_task(self, state: State, action: jax.Array) -> State:
         cfg, info = self.config, state.info
         before = state.pipeline_state
         data = before.replace(ctrl=jnp.clip(action, -1.0, 1.0))
@@ -159,18 +158,17 @@ class PointMass(GoalTask):
         closer = dist < info["best"]
         best, best_pos = jnp.where(closer, dist, info["best"]), jnp.where(closer, pos, info["best_pos"])
         touched = ~info["touched"] & (dist < cfg.touch_radius) & ~nonfinite
-        reward = jnp.where(nonfinite, 0.0, jnp.where(touched, cfg.touch_reward, 0.0) - cfg.distance_coef * dist)
+        reward = jnp.where(touched, cfg.touch_reward, 0.0) - cfg.distance_coef * dist
         # The outcome is the closest point so far: the competence of the attempt as it stands.
         comp = G.competence(goal, best_pos, jnp.zeros(2), cfg.competence)
-        t, truncated = self.clock(info, nonfinite)
+        _, truncated = self.clock(info, nonfinite)  # the attempt is the episode: it ends at the time limit
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
         metrics = dict(state.metrics, goal=goal, competence=f32(comp), attempt_done=f32(truncated),
                        reachable=f32(self.reachable(goal)), dist=f32(dist), touched=f32(touched),
-                       displacement=f32(jnp.linalg.norm(pos - before.qpos[:2])), nonfinite=f32(nonfinite))
-        info = dict(info, best=best, best_pos=best_pos, touched=info["touched"] | touched, t=t, truncation=f32(truncated))
-        obs = jnp.where(nonfinite, 0.0, self._obs(data, info))
-        return state.replace(pipeline_state=data, obs=obs, reward=f32(reward),
-                             done=(truncated | nonfinite).astype(jnp.float32), metrics=metrics, info=info)
+                       displacement=f32(jnp.linalg.norm(pos - before.qpos[:2])))
+        info = dict(info, best=best, best_pos=best_pos, touched=info["touched"] | touched)
+        return state.replace(pipeline_state=data, obs=self._obs(data, info), reward=f32(reward),
+                             done=jnp.float32(0.0), metrics=metrics, info=info)
 
     def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
         pos, vel, goal = data.qpos[:2], data.qvel[:2], info["goal"]

@@ -383,9 +383,9 @@ class Arm:
         """`_simulate`'s physics with `HingeChain` (config `dynamics='analytic'`): the same outputs, the data's
         kinematic fields filled by `HingeChain.fill_kinematics` (what `mjx.kinematics` writes) after the last step."""
         n = self.decision_substeps
-        qpos, qvel, hands = self._chain.simulate(
-            data.qpos, data.qvel, data.xfrc_applied, n, after=lambda qd: self._clamp_swing_rate(qd, max_angular_velocity),
-            body=int(self.mj_model.site_bodyid[self._hand]), local=self._hand_local)
+        cap = lambda qd: self._clamp_swing_rate(qd, max_angular_velocity)  # noqa: E731
+        qpos, qvel, hands = self._chain.simulate(data.qpos, data.qvel, data.xfrc_applied, n, after=cap,
+                                                 body=int(self.mj_model.site_bodyid[self._hand]), local=self._hand_local)
         data = self._chain.fill_kinematics(data.replace(qvel=qvel, time=data.time + n * self.config.dt), qpos)
         hand = data.site_xpos[self._hand]
         hands = jnp.concatenate([hands[:-1], hand[None]], axis=0)
@@ -486,28 +486,16 @@ class SequentialReacher(Arm, MjxTask):
         info = dict(fresh.info, isi_left=isi_left)
         return fresh.replace(info=info, obs=self._obs(fresh.pipeline_state, info))
 
-    # ------------------------------------------------------------------ brax Env interface
-    def reset(self, rng: jax.Array) -> State:
-        rng, key = jax.random.split(rng)
+    # ------------------------------------------------------------------ the task (MjxTask keeps the contract)
+    def reset_task(self, key: jax.Array) -> State:
         active, nxt, pos = self._first_targets(key)
         data = self._init_data
         hand = data.site_xpos[self._hand]
-        info = {
-            "rng": rng,
-            "active": active,
-            "next": nxt,
-            "seq_pos": pos,
-            "n": jnp.int32(0),
-            "isi_left": jnp.int32(0),
-            "t": jnp.int32(0),
-            "truncation": jnp.float32(0.0),
-            "hand": hand,
-            LOOP: self.loop_inputs(),
-        }
-        obs = self._obs(data, info)
-        return State(data, obs, jnp.float32(0.0), jnp.float32(0.0), self.zero_metrics(), info)
+        info = {"active": active, "next": nxt, "seq_pos": pos, "n": jnp.int32(0), "isi_left": jnp.int32(0),
+                "hand": hand, LOOP: self.loop_inputs()}
+        return State(data, self._obs(data, info), jnp.float32(0.0), jnp.float32(0.0), {}, info)
 
-    def step(self, state: State, action: jax.Array) -> State:
+    def step_task(self, state: State, action: jax.Array) -> State:
         cfg = self.config
         info = state.info
         params = info[LOOP]["params"]
@@ -537,15 +525,10 @@ class SequentialReacher(Arm, MjxTask):
         pos = jnp.where(appears, new_pos, info["seq_pos"])
         n = jnp.where(appears, 0, jnp.where(in_isi | touched, n, n + 1))
 
-        t, truncated = self.clock(info, nonfinite)
-        done = (truncated | nonfinite).astype(jnp.float32)
-        reward = jnp.where(nonfinite, 0.0, reward)
-
         dist_opt = jnp.linalg.norm(hand - self._optimal)
         new_info = dict(info)
         new_info.update(rng=rng, active=active, next=nxt, seq_pos=pos, n=n.astype(jnp.int32),
-                        isi_left=isi_left.astype(jnp.int32), t=t, hand=hand,
-                        truncation=truncated.astype(jnp.float32))
+                        isi_left=isi_left.astype(jnp.int32), hand=hand)
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
         metrics = dict(state.metrics)  # keys that outer wrappers (e.g. brax's) added survive
         metrics.update({
@@ -556,12 +539,9 @@ class SequentialReacher(Arm, MjxTask):
             "isi": f32(in_isi),
             "isi_dist_optimal": f32(jnp.where(in_isi, dist_opt, 0.0)),
             "penalty": f32(penalty),
-            "nonfinite": f32(nonfinite),
         })
-        obs = self._obs(data, new_info)
-        obs = jnp.where(nonfinite, 0.0, obs)
-        return state.replace(pipeline_state=data, obs=obs, reward=f32(reward), done=done,
-                             metrics=metrics, info=new_info)
+        return state.replace(pipeline_state=data, obs=self._obs(data, new_info), reward=f32(reward),
+                             done=jnp.float32(0.0), metrics=metrics, info=new_info)
 
     # ------------------------------------------------------------------ task pieces
     def _draw_excluding(self, key: jax.Array, exclude: jax.Array) -> jax.Array:

@@ -337,18 +337,17 @@ class Walker(MjxTask):
             out["penalty_coef"] = jnp.float32(0.0)
         return out
 
-    # ------------------------------------------------------------------ brax Env interface
+    # ------------------------------------------------------------------ the task (MjxTask keeps the contract)
     @property
     def action_size(self) -> int:
         return len(JOINTS)
 
-    def reset(self, rng: jax.Array) -> State:
-        rng, key = jax.random.split(rng)
+    def reset_task(self, key: jax.Array) -> State:
         data = self._initial_data(key)
-        info = {"rng": rng, "t": jnp.int32(0), "truncation": jnp.float32(0.0), LOOP: self.loop_inputs()}
-        return State(data, self._obs(data, info), jnp.float32(0.0), jnp.float32(0.0), self.zero_metrics(), info)
+        return State(data, self._obs(data, {}), jnp.float32(0.0), jnp.float32(0.0), {}, {})
 
-    def step(self, state: State, action: jax.Array) -> State:
+    def step_task(self, state: State, action: jax.Array) -> State:
+        """The decision; `done` = 1 where the walker fell (a termination: `MjxTask.step` adds the time limit)."""
         cfg = self.config
         info = state.info
         u = jnp.clip(action, -1.0, 1.0)
@@ -370,22 +369,16 @@ class Walker(MjxTask):
             energy = jnp.where(nonfinite, 0.0, energy)
             penalty = info[LOOP]["penalty_coef"] * energy
             reward = reward - penalty
-        reward = jnp.where(nonfinite, 0.0, reward)
-
-        t, truncated = self.clock(info, nonfinite, ended=fallen)
-        done = (truncated | fallen | nonfinite).astype(jnp.float32)
-        new_info = dict(info, t=t, truncation=truncated.astype(jnp.float32))
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
         metrics = dict(state.metrics)  # keys that outer wrappers added survive
         metrics.update({
             "forward_velocity": f32(velocity), "ctrl_cost": f32(ctrl_cost),
-            "displacement": f32(jnp.linalg.norm(move)), "fallen": f32(fallen), "nonfinite": f32(nonfinite),
+            "displacement": f32(jnp.linalg.norm(move)), "fallen": f32(fallen),
         })
         if cfg.energy_penalty:
             metrics.update({"energy": f32(energy), "penalty": f32(penalty)})
-        obs = jnp.where(nonfinite, 0.0, self._obs(data, new_info))
-        return state.replace(pipeline_state=data, obs=obs, reward=f32(reward), done=done, metrics=metrics,
-                             info=new_info)
+        return state.replace(pipeline_state=data, obs=self._obs(data, info), reward=f32(reward), done=f32(fallen),
+                             metrics=metrics)
 
     def _simulate_with_energy(self, data: mjx.Data):
         """The decision's `substeps` physics steps (targets already in `ctrl`) and the actuators' energy over
@@ -488,20 +481,17 @@ class WalkerPrimitives(Walker, GoalTask):
         q = offset + amplitude * jnp.sin(cfg.omega * self._times[:, None] + phase)
         return jnp.clip(q, self._lo, self._hi)
 
-    # ------------------------------------------------------------------ brax Env interface
-    def reset(self, rng: jax.Array) -> State:
-        rng, k_data, k_goal, k_pending = jax.random.split(rng, 4)
+    # ------------------------------------------------------------------ the task (MjxTask keeps the contract)
+    def reset_task(self, key: jax.Array) -> State:
+        k_data, k_goal, k_pending = jax.random.split(key, 3)
         data = self._initial_data(k_data)
         goal = self.uniform_goal(k_goal)
         zero2 = jnp.zeros((2,), jnp.float32)
-        info = {"rng": rng, "goal": goal, "outcome": zero2, "t": jnp.int32(0), "truncation": jnp.float32(0.0),
-                LOOP: {"goal_pending": self.uniform_goal(k_pending)}}
-        zero = jnp.float32(0.0)
+        info = {"goal": goal, "outcome": zero2, LOOP: {"goal_pending": self.uniform_goal(k_pending)}}
         metrics = {"goal": goal, "start": zero2, "outcome": zero2,
                    "competence": G.competence(goal, zero2, zero2, self.config.competence).astype(jnp.float32),
                    "reachable": self.reachable(goal).astype(jnp.float32)}
-        metrics.update({k: zero for k in PRIMITIVE_METRICS if k not in metrics})
-        return State(data, self._obs(data, info), zero, zero, metrics, info)
+        return State(data, self._obs(data, info), jnp.float32(0.0), jnp.float32(0.0), metrics, info)
 
     def with_goal(self, state: State, goal: jax.Array) -> State:
         """A new attempt at `goal` [2] (clipped into Y) from the current posture; `info['outcome']` restarts at
@@ -512,7 +502,8 @@ class WalkerPrimitives(Walker, GoalTask):
                     **{LOOP: dict(state.info[LOOP], goal_pending=self.uniform_goal(key))})
         return state.replace(obs=self._obs(state.pipeline_state, info), info=info)
 
-    def step(self, state: State, action: jax.Array) -> State:
+    def step_task(self, state: State, action: jax.Array) -> State:
+        """One primitive; `done` = 1 on the episode's last attempt (a termination, see below)."""
         cfg = self.config
         info = state.info
         before = state.pipeline_state
@@ -537,7 +528,7 @@ class WalkerPrimitives(Walker, GoalTask):
         # The episode's last attempt ends it as a termination, not a time-limit truncation: the episode *is* its
         # attempts (one from rest in the paper preset), nothing follows them, so PPO must not bootstrap a value of
         # the posture the last primitive left (a state no episode continues from) into that attempt's advantage.
-        t, last = self.clock(info, nonfinite)
+        _, last = self.clock(info, nonfinite)
         # The next decision is the next attempt, at the pending goal. On the episode's last decision the pending
         # goal stays for `after_reset` to start the next episode with.
         retarget = ~last & ~nonfinite
@@ -547,7 +538,7 @@ class WalkerPrimitives(Walker, GoalTask):
         new_info.update(
             rng=rng,
             goal=jnp.where(retarget, self.clip_goal(pending), goal),
-            outcome=outcome, t=t, truncation=jnp.float32(0.0),
+            outcome=outcome,
             **{LOOP: dict(info[LOOP], goal_pending=jnp.where(retarget, self.uniform_goal(key), pending))},
         )
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
@@ -557,12 +548,10 @@ class WalkerPrimitives(Walker, GoalTask):
             "attempt_done": f32(~nonfinite), "reachable": f32(self.reachable(goal)), "dist": f32(dist),
             "touched": f32((dist <= cfg.success_radius) & ~nonfinite),
             "displacement": f32(jnp.where(nonfinite, 0.0, jnp.linalg.norm(move))),
-            "fallen": f32(self._fallen(data) & ~nonfinite), "nonfinite": f32(nonfinite),
+            "fallen": f32(self._fallen(data) & ~nonfinite),
         })
-        obs = jnp.where(nonfinite, 0.0, self._obs(data, new_info))
-        done = (last | nonfinite).astype(jnp.float32)
-        return state.replace(pipeline_state=data, obs=obs, reward=f32(comp), done=done, metrics=metrics,
-                             info=new_info)
+        return state.replace(pipeline_state=data, obs=self._obs(data, new_info), reward=f32(comp), done=f32(last),
+                             metrics=metrics, info=new_info)
 
     def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
         return jnp.concatenate([self._body_obs(data), info["goal"]]).astype(jnp.float32)

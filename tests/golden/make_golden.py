@@ -1,7 +1,9 @@
 """Write tests/golden/first_updates.npz: the first updates' metrics of small runs of every env (the golden-run
-test's reference; see tests/test_golden.py). Regenerate only when a change is meant to alter the numbers:
+test's reference; see tests/test_golden.py). Regenerate only when a change is meant to alter the numbers, and
+only the cases it alters (the others keep their recorded arrays):
 
-    python tests/golden/make_golden.py
+    python tests/golden/make_golden.py                       # every case
+    python tests/golden/make_golden.py goal_reacher walker   # these cases; the rest as recorded
 """
 
 import os
@@ -45,14 +47,21 @@ def run_case(name):
     return {k: np.asarray(v) for k, v in sweep.run(cfg, learners, None, progress=False).metrics.items()}
 
 
-def main():
+def main(names=None):
+    path = os.path.join(HERE, "first_updates.npz")
+    unknown = sorted(set(names or ()) - set(CASES))
+    if unknown:
+        raise SystemExit(f"unknown golden case {unknown[0]!r}; the cases are {', '.join(CASES)}")
     arrays = {}
-    for name in CASES:
+    if names:  # keep every other case's recorded arrays
+        with np.load(path) as old:
+            arrays = {k: old[k] for k in old.files if k.split("/", 1)[0] not in names}
+    for name in names or CASES:
         for k, v in run_case(name).items():
             arrays[f"{name}/{k}"] = v
         print(name, "done")
-    np.savez_compressed(os.path.join(HERE, "first_updates.npz"), **arrays)
+    np.savez_compressed(path, **arrays)
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
