@@ -373,3 +373,14 @@ def test_committed_results_reanalyse_identically(tmp_path):
     committed = (src / "REPORT.md").read_text().splitlines()
     strip = lambda lines: [ln for ln in lines if not ln.startswith("| run directory") and not ln.startswith("# ")]  # noqa: E731
     assert strip(report) == strip(committed)
+
+
+def test_one_seed_per_condition_reports_without_warnings(tmp_path):
+    # A one-seed sweep (`--seeds 1`, as a first tiny try) has no spread per condition: its report says "–" for
+    # the SDs, and neither the analysis nor numpy prints "Degrees of freedom <= 0" warnings after the run.
+    import warnings
+    run = make_fake_run(tmp_path, seeds=1, profile="paper")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        text = analyze(run).read_text()
+    assert "learner SDs – vs –" in text

@@ -45,6 +45,7 @@ from .stats import (
     Proportions,
     TTest,
     fraction_difference,
+    sample_sd,
     slope_ci,
     spread_difference,
     welch,
@@ -331,7 +332,7 @@ def _compare(res: Results, metric: str, beta: float, a: float, b: float, higher:
     text = f"{_beta(beta)}: {what}, {claim} (claim: > 0): " + _numbers(d, f"onset {format_steps(first.onset)}",
                                                                        f"onset {format_steps(second.onset)}")
     if sd:
-        text += f"; learner SDs {_g(np.nanstd(means[la], ddof=1))} vs {_g(np.nanstd(means[lb], ddof=1))}"
+        text += f"; learner SDs {_g(sample_sd(means[la]))} vs {_g(sample_sd(means[lb]))}"
         pooled, pooled_text = _pooled(res.sd_test(metric, first, second), True, res.alpha)
         pooled_text = pooled_text.replace("(pooled summaries", "(split-half SDs of pooled summaries")
     else:

@@ -211,7 +211,7 @@ def training_figures(save, x, metrics, groups, names, chance: float, error_label
         rng = np.random.default_rng(0)
         for i, v in enumerate(late):  # every learner a point: success is often bimodal over seeds
             axs[1].scatter(i + rng.uniform(-0.15, 0.15, v.size), v, s=12, alpha=0.7)
-            axs[1].errorbar(i + 0.3, np.nanmean(v), yerr=1.96 * np.nanstd(v, ddof=1) / np.sqrt(max(v.size, 1))
+            axs[1].errorbar(i + 0.3, np.nanmean(v), yerr=1.96 * S.sample_sd(v) / np.sqrt(max(v.size, 1))
                             if v.size > 1 else 0, fmt="k_", capsize=3)
         axs[1].set_xticks(range(len(names)), names, rotation=30, fontsize=7)
         axs[1].set_ylim(-0.02, 1.02)

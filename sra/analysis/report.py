@@ -14,7 +14,7 @@ from .figures import make_figures
 from .findings import Finding, findings
 from .io import ENV_SHOWN, METRIC_LABELS, Condition, format_beta, format_steps, load_run, static_env_values
 from .results import COMPARED_METRICS, Results, compute_results
-from .stats import MAX_DETECTABLE_EFFECT, N_SPLITS, Difference, TTest, format_p
+from .stats import MAX_DETECTABLE_EFFECT, N_SPLITS, Difference, TTest, format_p, sample_sd
 from .summaries import PAPER_WINDOW
 
 REPORT_NAME = "REPORT.md"
@@ -272,7 +272,7 @@ def _other_section(res: Results) -> list[str]:
 # ------------------------------------------------------------------------------------------ paper's method
 def _sd(res: Results, metric: str, c: Condition, scale: float = 1.0) -> str:
     sds = res.split_half[metric][c.index] / scale
-    return "–" if not np.isfinite(sds).any() else f"{_g(np.nanmean(sds))} ± {_g(np.nanstd(sds, ddof=1), 2)}"
+    return "–" if not np.isfinite(sds).any() else f"{_g(np.nanmean(sds))} ± {_g(sample_sd(sds), 2)}"
 
 
 def _pooled_section(res: Results) -> list[str]:

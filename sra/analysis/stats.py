@@ -60,6 +60,14 @@ def format_p(p: float) -> str:
     return "p < .001" if p < 0.001 else f"p = {p:.3f}".replace("0.", ".", 1)
 
 
+def sample_sd(x, axis=None):
+    """The sample SD (ddof 1) of x's finite values (along axis): NaN, without numpy's warning, where fewer than
+    two are finite (a condition with one learner has no spread to report)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanstd(np.asarray(x, dtype=np.float64), axis=axis, ddof=1)
+
+
 def _finite(x) -> np.ndarray:
     x = np.asarray(x, dtype=np.float64).ravel()
     return x[np.isfinite(x)]
