@@ -353,7 +353,10 @@ def test_presets_are_the_frame_readings_and_the_old_values():
 
 # ---------------------------------------------------------------------------------------------- brax
 def test_brax_ppo_trains_on_the_env(monkeypatch):
-    """brax's own wrappers and PPO drive the env (interop, not performance)."""
+    """brax's own wrappers and PPO drive the env (interop, not performance). The arm steps with its hand-derived
+    dynamics here (`dynamics='analytic'`: the same `mjx.Data` state, a third of MJX's compile time per program,
+    and brax compiles several): what brax relies on is the env's interface and state, not how its physics is
+    computed; tests/test_hinge_chain.py checks that physics against MJX."""
     from brax.envs.wrappers import training as brax_training
     from brax.training.agents.ppo import train as brax_ppo
 
@@ -364,7 +367,7 @@ def test_brax_ppo_trains_on_the_env(monkeypatch):
                                 if hasattr(jax, "device_put_sharded") else jnp.stack([a] * len(devices)), x)
         monkeypatch.setattr(jax, "device_put_replicated", device_put_replicated, raising=False)
 
-    env = envs.make("sequential_reacher", episode_length=20)
+    env = envs.make("sequential_reacher", episode_length=20, dynamics="analytic")
     wrapped = brax_training.wrap(env, episode_length=20)
     s = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
     assert s.obs.shape == (2, 37)

@@ -232,8 +232,8 @@ class MjxTask(Env):
         """`step_task(state, action)` (its `done` says only whether the task ended the episode: a termination),
         then the episode clock: `info['t']` advances and wraps at `config.episode_length`, `info['truncation']`
         is 1 where the decision hit the limit (not where the task ended it), `done` is 1 at either. A decision that
-        left the physics non-finite ends the episode with a zero observation and reward (`metrics['nonfinite']`
-        says so)."""
+        left the physics non-finite ends the episode with a zero observation and `nonfinite_reward` (0 unless the
+        task says otherwise; `metrics['nonfinite']` says so)."""
         nxt = self.step_task(state, action)
         nonfinite = self.nonfinite(nxt.pipeline_state)
         t, truncated = self.clock(state.info, nonfinite, ended=nxt.done > 0)
@@ -241,8 +241,14 @@ class MjxTask(Env):
         info = dict(nxt.info, t=t, truncation=f32(truncated))
         metrics = dict(nxt.metrics, nonfinite=f32(nonfinite))
         done = f32((nxt.done > 0) | truncated | nonfinite)
-        return nxt.replace(obs=jnp.where(nonfinite, 0.0, nxt.obs), reward=f32(jnp.where(nonfinite, 0.0, nxt.reward)),
-                           done=done, info=info, metrics=metrics)
+        reward = jnp.where(nonfinite, self.nonfinite_reward(nxt), nxt.reward)
+        return nxt.replace(obs=jnp.where(nonfinite, 0.0, nxt.obs), reward=f32(reward), done=done, info=info,
+                           metrics=metrics)
+
+    def nonfinite_reward(self, state: State) -> jax.Array:
+        """The reward of a decision that left the physics non-finite (`state`: `step_task`'s result): 0. A task
+        whose rewards are all <= 0 (a competence) overrides it, or a blow-up would pay the best reward there is."""
+        return jnp.float32(0.0)
 
     def reset_task(self, key: jax.Array) -> State:
         """The task's own reset (with the base's `reset`): physics, observation and the task's info and metrics."""

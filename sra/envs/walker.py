@@ -553,6 +553,11 @@ class WalkerPrimitives(Walker, GoalTask):
         return state.replace(pipeline_state=data, obs=self._obs(data, new_info), reward=f32(comp), done=f32(last),
                              metrics=metrics, info=new_info)
 
+    def nonfinite_reward(self, state: State) -> jax.Array:
+        """A primitive that blew the physics up is rewarded as one that did not move (`step_task` set its outcome to
+        the start): 0, the best competence, would reward the blow-up."""
+        return state.reward
+
     def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
         return jnp.concatenate([self._body_obs(data), info["goal"]]).astype(jnp.float32)
 
