@@ -10,6 +10,9 @@
 #   switches  Config.critic_one_pass / rollout_unroll / sgd_unroll against the default (done at 1 learner)
 #   stages    where an update's time goes: env, policy passes, GAE, SGD (done at 1 learner)
 #   cmdbuf    the train bench with XLA command buffers over while loops and conditionals (a labelled row)
+#   scale     1 and 1024 learners, default and analytic dynamics (target: 1024 learners <= 1.3 x one learner's
+#             seconds per update)                                                  -> $OUT/bench/{results.json,md}
+#   env       the env stack against bare mjx.step at 1K-64K envs (target >= 0.9)  -> $OUT/bench/{results.json,md}
 #   bash scripts/gpu_issue25.sh   (carry .whl)        then: BENCHMARKS.md, "Issue 25"
 source scripts/gpu_bench_lib.sh
 L=${LEARNERS:-1,400}
@@ -17,9 +20,10 @@ PARTS=${PARTS:-analytic sweep_analytic profile_analytic stages profile switches 
 profile() {  # profile [ARGS for scripts/profile_update.py]
   local cap=$(( $(left) < 200 ? $(left) : 200 )); [ $cap -lt 60 ] && return
   echo "== $(date +%T) profile $* (cap ${cap}s)" | tee -a $OUT/bench/log.txt
-  timeout $cap python scripts/profile_update.py --out $OUT/profile "$@" 2>&1 \
+  # The traces stay on the machine (their many files crowd out what comes back); only the summaries return.
+  timeout $cap python scripts/profile_update.py --out runs/profile "$@" 2>&1 \
     | grep -v -e "Failed to import warp" -e "Failed to import mujoco_warp" | tail -n 20 | tee -a $OUT/bench/log.txt
-  rm -rf $OUT/profile/trace_*/plugins/profile/*/*.xplane.pb 2>/dev/null  # the Perfetto json stays; xplane is large
+  mkdir -p $OUT/profile; cp runs/profile/summary.md runs/profile/summary.json $OUT/profile/ 2>/dev/null
 }
 sweep() {  # sweep LABEL [ARGS for train.py]: the paper-size critical-period sweep, timed from the process start
   local label=$1; shift; local cap=$(( $(left) < 300 ? $(left) : 300 )); [ $cap -lt 60 ] && return
@@ -40,6 +44,8 @@ for part in $PARTS; do
     profile) profile --learners $L ;;
     switches) step 170 --only switches --learners $L ;;
     stages) step 120 --only stages --learners $L ;;
+    scale) step 300 --only switches --learners 1,1024 --switches "default,analytic dynamics" ;;
+    env) step 200 --only env ;;
     cmdbuf) XLA_FLAGS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,WHILE,CONDITIONAL" \
               step 120 --only train --learners $L --label "command buffers incl. while, conditional" ;;
     *) echo "unknown part $part" | tee -a $OUT/bench/log.txt ;;
