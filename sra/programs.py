@@ -48,7 +48,14 @@ def compile_programs(config: Config, num_learners: int, sharded: bool = True) ->
     """The jitted programs for `num_learners` (padded to a multiple of the device count). Cached, so runs
     of the same config and size in one process share their compiled executables."""
     n_dev = len(jax.devices()) if sharded else 1
-    return _programs(config, int(math.ceil(num_learners / n_dev) * n_dev), sharded)
+    return _programs(program_config(config), int(math.ceil(num_learners / n_dev) * n_dev), sharded)
+
+
+def program_config(config: Config) -> Config:
+    """`config` with its budget (`total_steps`, which only the host loop reads: it picks how many chunks to run)
+    set to one chunk, so that runs differing only in budget (a resume with `--steps`, a shorter run of the same
+    learner) share their compiled programs."""
+    return dataclasses.replace(config, total_steps=config.buffer_size * config.updates_per_chunk)
 
 
 @functools.lru_cache(maxsize=16)
