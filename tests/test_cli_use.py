@@ -1,4 +1,7 @@
-"""Using the command line as a new user would: interrupts, clean errors, extending a run, budgets, short runs."""
+"""Using the command line as a new user would: interrupts, clean errors, extending a run, budgets, short runs.
+
+TINY runs the arm on its hand-derived dynamics (`--env-set dynamics=analytic`, half MJX's compile time): these
+tests are about the command line, not the physics; the default-config short run keeps MJX."""
 
 import json
 import os
@@ -14,7 +17,7 @@ import pytest
 from cli_helpers import train_main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-TINY = ("--preset", "tiny", "--env-set", "episode_length=16", "--no-progress")
+TINY = ("--preset", "tiny", "--env-set", "episode_length=16", "--env-set", "dynamics=analytic", "--no-progress")
 
 
 def _metrics(run_dir):
@@ -104,7 +107,7 @@ def test_short_runs_give_summaries_with_data(tmp_path, capsys):
 def test_a_sweep_with_preset_tiny_uses_the_presets_budget(tmp_path, capsys):
     out = str(tmp_path / "tiny")
     assert train_main("--sweep", "critical_period", "--preset", "tiny", "--seeds", "2", "--out", out,
-                      "--no-progress", "--env-set", "episode_length=16") == 0
+                      "--no-progress", "--env-set", "episode_length=16", "--env-set", "dynamics=analytic") == 0
     spec = json.load(open(os.path.join(out, "config.json")))
     assert spec["steps"] == 512 and spec["learner_preset"] == "tiny"  # tiny's budget finishes 16-decision episodes
     text = capsys.readouterr().out

@@ -1,4 +1,8 @@
-"""The training loop, sweeps, checkpoints and the CLI."""
+"""The training loop, sweeps, checkpoints and the CLI.
+
+The arm here steps with its hand-derived dynamics (`dynamics='analytic'`): nothing in this module is about the
+physics, and its programs compile in about half the time of MJX's. The MJX path trains in test_golden,
+test_fidelity and test_learning; tests/test_hinge_chain.py holds the two to each other."""
 
 import dataclasses
 import json
@@ -18,11 +22,12 @@ from sra.loop import cached_trainer, metric_names
 from cli_helpers import train_main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ANALYTIC = (("dynamics", "analytic"),)
 
 
 @pytest.fixture(scope="module")
 def tiny():
-    cfg, h = preset("tiny", total_steps=8 * 128)  # 8 updates of 4 envs x 32 decisions
+    cfg, h = preset("tiny", total_steps=8 * 128, env_overrides=ANALYTIC)  # 8 updates of 4 envs x 32 decisions
     return cfg, h
 
 
@@ -131,7 +136,7 @@ def test_resume_equals_uninterrupted(tmp_path, tiny):
 def short_episodes(tiny):
     """Episodes of 20 decisions in rollouts of 32: resets fall at a different step of every update."""
     cfg, h = tiny
-    cfg = dataclasses.replace(cfg, env_overrides=(("episode_length", 20),), total_steps=6 * cfg.buffer_size)
+    cfg = dataclasses.replace(cfg, env_overrides=(("episode_length", 20),) + ANALYTIC, total_steps=6 * cfg.buffer_size)
     return cfg, sweep.grid(h, seeds=[0, 1])
 
 
@@ -186,6 +191,15 @@ def test_matmul_precision_pin_leaves_the_cpu_path_unchanged(tiny, pair):
     np.testing.assert_array_equal(xla_choice.metrics["policy_loss"], pinned.metrics["policy_loss"])
     with pytest.raises(ValueError, match="unknown matmul_precision 'fp16'; valid: highest, tensorfloat32, default"):
         dataclasses.replace(cfg, matmul_precision="fp16").validate()
+
+
+def test_runs_differing_only_in_budget_share_their_programs(tiny):
+    """The budget is the host loop's (how many chunks to run): a longer run or a `--resume --steps` of the same
+    learner reuses the compiled programs instead of compiling them again."""
+    cfg, _ = tiny
+    longer = dataclasses.replace(cfg, total_steps=5 * cfg.total_steps)
+    assert sweep.compile_programs(longer, 2) is sweep.compile_programs(cfg, 2)
+    assert sweep.compile_programs(dataclasses.replace(cfg, num_epochs=cfg.num_epochs + 1), 2) is not sweep.compile_programs(cfg, 2)
 
 
 def test_reset_schedule_out_of_phase_is_caught(short_episodes):
@@ -271,7 +285,8 @@ def test_onset_parsing():
 
 def test_train_py_end_to_end(tmp_path):
     out = tmp_path / "run"
-    r = _cli("--preset", "tiny", "--steps", "512", "--seeds", "2", "--out", str(out), "--no-progress")
+    r = _cli("--preset", "tiny", "--steps", "512", "--seeds", "2", "--out", str(out), "--no-progress",
+             "--env-set", "dynamics=analytic")
     assert r.returncode == 0, r.stderr[-2000:]
     assert f"results in {out}" in r.stdout
     spec = json.load(open(out / "config.json"))
