@@ -12,6 +12,7 @@
 #   cmdbuf    the train bench with XLA command buffers over while loops and conditionals (a labelled row)
 #   scale     1 and 1024 learners, default and analytic dynamics (target: 1024 learners <= 1.3 x one learner's
 #             seconds per update)                                                  -> $OUT/bench/{results.json,md}
+#   cmdbuf_analytic  the switches default / analytic at LEARNERS under those command buffers (a labelled row)
 #   env       the env stack against bare mjx.step at 1K-64K envs (target >= 0.9)  -> $OUT/bench/{results.json,md}
 #   bash scripts/gpu_issue25.sh   (carry .whl)        then: BENCHMARKS.md, "Issue 25"
 source scripts/gpu_bench_lib.sh
@@ -46,6 +47,9 @@ for part in $PARTS; do
     stages) step 120 --only stages --learners $L ;;
     scale) step 300 --only switches --learners 1,1024 --switches "default,analytic dynamics" ;;
     env) step 200 --only env ;;
+    cmdbuf_analytic) XLA_FLAGS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,WHILE,CONDITIONAL" \
+              step 240 --only switches --learners $L --switches "default,analytic dynamics" \
+              --label "command buffers incl. while, conditional" ;;
     cmdbuf) XLA_FLAGS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,WHILE,CONDITIONAL" \
               step 120 --only train --learners $L --label "command buffers incl. while, conditional" ;;
     *) echo "unknown part $part" | tee -a $OUT/bench/log.txt ;;
