@@ -1,4 +1,7 @@
-"""Use what you trained (sra.agent): load a learner from its run directory, act, roll out, play from the CLI."""
+"""Use what you trained (sra.agent): load a learner from its run directory, act, roll out, play from the CLI.
+
+The run's arm steps with its hand-derived dynamics (`dynamics='analytic'`, half MJX's compile time, here and in
+every `sra-play` subprocess, which compiles its own rollout): loading and playing do not depend on the physics."""
 
 import os
 import subprocess
@@ -24,7 +27,7 @@ def goal_run(tmp_path_factory):
     """A tiny goal-reacher run of 2 learners with the SAGG studies' held-out evaluation after every chunk."""
     d = str(tmp_path_factory.mktemp("goal_run"))
     cfg, h = preset("tiny", env="goal_reacher", goals="sagg", total_steps=4 * 128,
-                    env_overrides=(("episode_length", 8),))
+                    env_overrides=(("episode_length", 8), ("dynamics", "analytic")))
     learners = sweep.grid(h, [3, 4])
     goals = held_out_goals(cached_trainer(cfg).env, 6)
     hook = GA.evaluation_hook(cfg, learners, d, goals)

@@ -156,11 +156,13 @@ def test_maturation_grows_only_with_positive_progress():
 
 # ---------------------------------------------------------------------------------------------- the loop
 STEPS = 6 * 128  # 6 updates of 4 envs x 32 decisions; 8-decision episodes: 16 attempts per update
+# The loop's tests step the arm with its hand-derived dynamics (half MJX's compile time): they are about the goal
+# curriculum, the sampler and the evaluation, not the physics (the env tests above keep MJX).
 
 
 def _config():
     return preset("tiny", env="goal_reacher", goals="sagg", maturation=True, total_steps=STEPS,
-                  env_overrides=(("episode_length", 8),))
+                  env_overrides=(("episode_length", 8), ("dynamics", "analytic")))
 
 
 @pytest.fixture(scope="module")
@@ -266,7 +268,8 @@ def test_held_out_goals_are_fixed_reachable_and_not_trivial(name):
 def test_train_py_goal_reacher_end_to_end(tmp_path, run2, capsys):
     out = tmp_path / "run"
     rc = train_main("--env", "goal_reacher", "--goals", "sagg", "--maturation", "--preset", "tiny",
-                     "--steps", str(STEPS), "--env-set", "episode_length=8", "--seeds", "2", "--penalty", "0",
+                     "--steps", str(STEPS), "--env-set", "episode_length=8", "--env-set", "dynamics=analytic",
+                     "--seeds", "2", "--penalty", "0",
                      "--out", str(out), "--no-progress")
     assert rc == 0, capsys.readouterr().err[-2000:]
     assert "goals within reach" in capsys.readouterr().out

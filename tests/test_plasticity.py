@@ -1,5 +1,8 @@
 """The plasticity-preserving learner's switches (Config.layer_norm, Config.shrink_perturb with Hyper.shrink and
-Hyper.perturb): off, they change nothing; on, they do what they say; and the plasticity studies run end to end."""
+Hyper.perturb): off, they change nothing; on, they do what they say; and the plasticity studies run end to end.
+
+The arm steps with its hand-derived dynamics (`dynamics='analytic'`, half MJX's compile time): these are tests of
+the networks and the learner, not of the physics."""
 
 import json
 import os
@@ -14,10 +17,11 @@ from sra.config import Config, Hyper, preset
 from sra.loop import check_hyper
 
 TINY_STEPS = 3 * 128  # 3 updates of 4 envs x 32 decisions
+ANALYTIC = (("dynamics", "analytic"),)
 
 
 def _run(h, seeds=(0, 1), **config):
-    cfg, _ = preset("tiny", total_steps=TINY_STEPS, updates_per_chunk=3, **config)
+    cfg, _ = preset("tiny", total_steps=TINY_STEPS, updates_per_chunk=3, env_overrides=ANALYTIC, **config)
     return sweep.run(cfg, sweep.grid(h, list(seeds)), None, progress=False).metrics
 
 
@@ -44,7 +48,7 @@ def off_and_zero(base):
     """The program without the switch, and the one with it holding a shrink = perturb = 0 learner beside one with
     shrink-and-perturb on (3 updates each)."""
     def run(conds, **config):  # the same 4-learner table size in both programs (vmap's width is the program's)
-        cfg = preset("tiny", total_steps=TINY_STEPS, updates_per_chunk=3, **config)[0]
+        cfg = preset("tiny", total_steps=TINY_STEPS, updates_per_chunk=3, env_overrides=ANALYTIC, **config)[0]
         return sweep.run(cfg, sweep.from_conditions(base, [0, 1], conds), None, progress=False).metrics
     off = run([{"name": "a"}, {"name": "b"}])
     mixed = run([{"name": "zero"}, {"name": "on", "shrink": 0.1, "perturb": 0.05}], shrink_perturb=True)
@@ -195,7 +199,7 @@ def test_the_plasticity_study_runs_end_to_end(tmp_path):
     from sweeps.plasticity import ARMS
     out = tmp_path / "pl"
     rc = train_main("--sweep", "plasticity_ln", "--preset", "tiny", "--seeds", "2", "--steps", "512",
-                    "--env-set", "episode_length=16",
+                    "--env-set", "episode_length=16", "--env-set", "dynamics=analytic",
                     "--updates-per-chunk", "2", "--option", "shrink=0.01", "--option", "perturb=0.001",
                     "--out", str(out), "--no-progress")
     assert rc == 0

@@ -1,7 +1,8 @@
 """The SAGG study on the goal-conditioned arm end to end (smoke size): seven conditions in one program, held-out
 success saved per learner and evaluation, the oracle's goals all reachable, the report's learner-level claims.
 
-Compiles one tiny program (7 learners) and its evaluation."""
+Compiles one tiny program (7 learners) and its evaluation, the arm on its hand-derived dynamics
+(`--env-set dynamics=analytic`, half MJX's compile time: the study's plumbing, not the physics, is tested here)."""
 
 import re
 
@@ -16,7 +17,8 @@ from cli_helpers import train_main
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("sagg_reacher") / "run"
     rc = train_main("--sweep", "sagg_reacher", "--seeds", "1", "--preset", "tiny", "--steps", "512",
-                    "--env-set", "episode_length=8", "--out", str(out), "--no-progress")
+                    "--env-set", "episode_length=8", "--env-set", "dynamics=analytic", "--out", str(out),
+                    "--no-progress")
     assert rc == 0
     with np.load(out / "metrics.npz") as data:
         metrics = {k: data[k] for k in data.files}
