@@ -104,7 +104,8 @@ def test_gating_waits_for_min_lesson_length_episodes_and_each_env_switches_at_it
 def test_gated_onset_zero_on_a_tiny_run():
     """4 envs x 8-decision episodes, 32-decision rollouts: 16 episodes per update. Gated onset 0 with
     min_lesson_length 40 starts lesson 2 in update 3 (40 episodes end at decision 80); ungated in update 1."""
-    cfg, h = preset("tiny", total_steps=4 * 128, env_overrides=(("episode_length", 8),))
+    # The arm on its hand-derived dynamics (half MJX's compile time): this is the curriculum's timing, not physics.
+    cfg, h = preset("tiny", total_steps=4 * 128, env_overrides=(("episode_length", 8), ("dynamics", "analytic")))
     h = h.replace(onset=jnp.float32(0.0), min_lesson_length=jnp.float32(40.0))
     learners = sweep.grid(h, [0], onset_gating=[0.0, 1.0])
     res = sweep.run(cfg, learners, None, progress=False)
@@ -118,7 +119,8 @@ def test_gated_onset_zero_on_a_tiny_run():
 # --------------------------------------------------------------------------------------------- traced = static
 @pytest.fixture(scope="module")
 def traced_vs_static():
-    over = (("episode_length", 40), ("touch_radius", 9.5), ("isi", 30))
+    # Both programs on the arm's hand-derived dynamics (half MJX's compile time; the claim is traced = static).
+    over = (("episode_length", 40), ("touch_radius", 9.5), ("isi", 30), ("dynamics", "analytic"))
     out = {}
     for name, env_preset, cond in (("static", "unity", {}), ("traced", "paper", {"env_preset": "unity"})):
         cfg, h = preset("tiny", total_steps=3 * 128, env_preset=env_preset, env_overrides=over)
