@@ -339,10 +339,10 @@ def condition_env(run: Run) -> dict[int, dict]:
     for c in run.conditions:
         values = dict(static or {})
         own = {}
-        for field, v in per_learner.items():
+        for name, v in per_learner.items():
             u = np.unique(v[c.learners])
             if u.size == 1:
-                own[field] = float(u[0])
+                own[name] = float(u[0])
         values.update(_decode(own))
         out[c.index] = values
     return out
@@ -356,13 +356,13 @@ def env_mismatch(run: Run) -> list[str]:
     if not static:
         return []
     out = []
-    for field, v in learner_env(run).items():
+    for name, v in learner_env(run).items():
         u = np.unique(v)
-        if u.size != 1 or field not in static:
+        if u.size != 1 or name not in static:
             continue
-        own = _decode({field: float(u[0])})[field]
-        if own != static[field]:
-            out.append(f"{field} {static[field]} (config.json) vs {own} (the learners')")
+        own = _decode({name: float(u[0])})[name]
+        if own != static[name]:
+            out.append(f"{name} {static[name]} (config.json) vs {own} (the learners')")
     return out
 
 
