@@ -147,14 +147,18 @@ def test_touch_reward_decays_to_floor(env, fns, n, expected):
 
 
 @pytest.mark.parametrize("isi", [250, 42, 8])
-def test_isi_lasts_its_configured_length(isi):
-    env = envs.make("sequential_reacher", isi=isi)
-    reset, step = jax.jit(env.reset), jax.jit(env.step)
-    s = step(_on_target(env, reset, 0), jnp.zeros(4))
+def test_isi_lasts_its_configured_length(env, fns, isi):
+    """Each ISI through the module's one compiled step: the env reads its ISI from the state's traced parameters
+    (`with_params`; without them, the config's value), so a configured and a traced ISI are the same program."""
+    from sra.envs.reacher import encode_params
+    reset, step = fns
+    s = _on_target(env, lambda key: env.with_params(reset(key), encode_params({"isi": isi})), 0)
+    s = step(s, jnp.zeros(4))
+    isi_decisions = envs.make("sequential_reacher", isi=isi).config.isi_decisions  # ceil(isi / 4 substeps)
     touched_target = int(s.info["active"])
     expected_next = int(s.info["next"])
     isi_flags = []
-    for _ in range(env.config.isi_decisions + 3):
+    for _ in range(isi_decisions + 3):
         s = step(s, jnp.zeros(4))
         isi_flags.append(float(s.obs[36]))
         if isi_flags[-1] == 1.0:
@@ -162,19 +166,24 @@ def test_isi_lasts_its_configured_length(isi):
             assert float(s.reward) == 0.0
             np.testing.assert_allclose(s.obs[26:29], env.target_positions()[touched_target], atol=1e-6)
     # The step that touched started the ISI; it runs ceil(isi / 4) decisions in all.
-    assert isi_flags.index(0.0) == env.config.isi_decisions - 1
+    assert isi_flags.index(0.0) == isi_decisions - 1
     assert int(s.info["active"]) == expected_next != touched_target
 
 
-def test_penalty_equals_coefficient_times_displacement():
+def test_penalty_equals_coefficient_times_displacement(env, fns):
+    """Each preset's values (every field a study may trace) through the module's one compiled step: the env reads
+    them from the state's traced parameters, which a preset's config only sets the defaults of."""
+    import dataclasses
+    from sra.envs.reacher import TRACED_PARAMS, encode_params
+    reset, step = fns
     action = jnp.array([0.8, -0.3, 0.5, 0.9])
     charged = {}
     for preset in ("realtime", "paper", "unity"):
-        e = envs.make("sequential_reacher", preset=preset)
-        s = e.reset(jax.random.PRNGKey(0))
+        values = dataclasses.asdict(envs.make_config("sequential_reacher", preset))
+        s = env.with_params(reset(jax.random.PRNGKey(0)), encode_params({k: values[k] for k in TRACED_PARAMS}))
         s = s.replace(info=dict(s.info, **{LOOP: dict(s.info[LOOP], penalty_coef=jnp.float32(0.25))}))
-        s1 = jax.jit(e.step)(s, action)
-        disp = float(np.linalg.norm(np.asarray(e.hand_position(s1)) - np.asarray(e.hand_position(s))))
+        s1 = step(s, action)
+        disp = float(np.linalg.norm(np.asarray(env.hand_position(s1)) - np.asarray(env.hand_position(s))))
         assert disp > 0.01 and float(s1.metrics["touched"]) == 0.0
         charged[preset] = -float(s1.reward) / (0.25 * disp)
     # realtime: once per decision (the paper's "each time step" read as a decision); paper and unity: the code's
