@@ -79,15 +79,30 @@ def _scripted(env, gain: float = 4.0, damping: float = 4.0) -> Callable:
     return act
 
 
+def _static_and_traced(env_name: str, preset: str, overrides: dict):
+    """The env config of (`preset`, `overrides`) split into what fixes the program (the fields that differ from the
+    default preset and cannot be traced) and the values of its traced fields: every preset whose differences are
+    traced fields (the reacher's three) runs in one compiled program per policy and size."""
+    cfg = envs.make_config(env_name, preset, **overrides)
+    base = envs.make_config(env_name)
+    # torque_scale stays static: the scripted controller divides by the config's own value.
+    traced = tuple(k for k in getattr(envs.make(env_name), "traced_params", ()) if k != "torque_scale")
+    static = tuple(sorted((f.name, getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
+                          if f.name not in traced and getattr(cfg, f.name) != getattr(base, f.name)))
+    return static, {k: getattr(cfg, k) for k in traced}, cfg.episode_length
+
+
 @functools.lru_cache(maxsize=None)
-def _program(env_name: str, preset: str, overrides: tuple, policy: str, num_envs: int, decisions: int):
-    env = envs.make(env_name, preset, **dict(overrides))
+def _program(env_name: str, static: tuple, policy: str, num_envs: int, decisions: int):
+    env = envs.make(env_name, **dict(static))
     batched = wrap_for_training(env, num_envs)
     scripted = jax.vmap(_scripted(env)) if policy == "scripted" else None
 
-    def run(key):
+    def run(key, params):
         k_reset, key = jax.random.split(key)
         state = batched.reset(jax.random.split(k_reset, num_envs))
+        if params:  # the preset's traced fields (AutoReset keeps them across episodes)
+            state = jax.vmap(env.with_params, in_axes=(0, None))(state, params)
 
         def step(carry, _):
             state, key = carry
@@ -108,18 +123,20 @@ def _program(env_name: str, preset: str, overrides: tuple, policy: str, num_envs
         return {"episodes": n, "return": (ret * done).sum() / n, "touches": (touches * done).sum() / n,
                 "penalty": penalty.sum() / n, "moved": moved.mean()}
 
-    return jax.jit(run)
+    return env, jax.jit(run)
 
 
 def calibrate(preset: str, policy: str = "random", envs_: int = 32, episodes: int = 3, seed: int = 0,
               env: str = "sequential_reacher", **overrides) -> Calibration:
     """Per-episode means of `policy` under env `preset` (+ overrides), the penalty on from the first decision
-    (its coefficient is the preset's `move_penalty`), `envs_` envs x `episodes` episodes."""
+    (its coefficient is the preset's `move_penalty`), `envs_` envs x `episodes` episodes. The preset's traced
+    fields are inputs of the program, so presets that differ only in those share it."""
     if policy not in POLICIES:
         raise ValueError(f"unknown policy {policy!r}; valid: {', '.join(POLICIES)}")
-    length = envs.make_config(env, preset, **overrides).episode_length
-    run = _program(env, preset, tuple(sorted(overrides.items())), policy, int(envs_), int(episodes) * length)
-    out = jax.device_get(run(jax.random.PRNGKey(seed)))
+    static, traced, length = _static_and_traced(env, preset, overrides)
+    the_env, run = _program(env, static, policy, int(envs_), int(episodes) * length)
+    params = the_env.encode_params(traced) if traced else {}
+    out = jax.device_get(run(jax.random.PRNGKey(seed), {k: jnp.float32(v) for k, v in params.items()}))
     return Calibration(preset, policy, int(out["episodes"]), float(out["return"]), float(out["touches"]),
                        float(out["penalty"]), float(out["moved"]))
 

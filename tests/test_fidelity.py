@@ -191,6 +191,19 @@ def test_calibration_of_each_preset(preset_name):
     assert still.ret == 0.0 and still.touches == 0.0
 
 
+def test_presets_share_one_calibration_program_per_policy_and_size():
+    """The presets differ only in traced fields, so the three are one compiled program per policy and env count
+    (the same numbers as a program per preset, bit for bit, when this was written); an override of a static field
+    is a program of its own."""
+    from sra import calibrate as C
+    before = C._program.cache_info().currsize
+    for preset in ("paper", "unity", "realtime"):  # the `still` runs above compiled at most this one program
+        C.calibrate(preset, "still", envs_=2, episodes=1)
+    assert C._program.cache_info().currsize - before <= 1
+    assert C._static_and_traced("sequential_reacher", "unity", {})[0] == ()
+    assert C._static_and_traced("sequential_reacher", "paper", {"episode_length": 20})[0] == (("episode_length", 20),)
+
+
 # --------------------------------------------------------------------------------------------- old runs
 def test_an_old_results_directory_loads_with_its_old_values():
     spec = json.load(open(os.path.join(ROOT, "results", "critical_period_cpu", "config.json")))
