@@ -79,14 +79,19 @@ def _scripted(env, gain: float = 4.0, damping: float = 4.0) -> Callable:
     return act
 
 
+@functools.lru_cache(maxsize=None)
+def _traced_fields(env_name: str) -> tuple:
+    # torque_scale stays static: the scripted controller divides by the config's own value.
+    return tuple(k for k in getattr(envs.make(env_name), "traced_params", ()) if k != "torque_scale")
+
+
 def _static_and_traced(env_name: str, preset: str, overrides: dict):
     """The env config of (`preset`, `overrides`) split into what fixes the program (the fields that differ from the
     default preset and cannot be traced) and the values of its traced fields: every preset whose differences are
     traced fields (the reacher's three) runs in one compiled program per policy and size."""
     cfg = envs.make_config(env_name, preset, **overrides)
     base = envs.make_config(env_name)
-    # torque_scale stays static: the scripted controller divides by the config's own value.
-    traced = tuple(k for k in getattr(envs.make(env_name), "traced_params", ()) if k != "torque_scale")
+    traced = _traced_fields(env_name)
     static = tuple(sorted((f.name, getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
                           if f.name not in traced and getattr(cfg, f.name) != getattr(base, f.name)))
     return static, {k: getattr(cfg, k) for k in traced}, cfg.episode_length
