@@ -1,5 +1,6 @@
 # Sourced by the issue scripts (set DONE_FILE first): run_stage NAME ARGS... runs `python train.py --sweep NAME ARGS` as one resumable
-# stage of a device-tool call. Needs T0, BUDGET, OUT and runs/ (the caller's). A stage already named in
+# stage of a device-tool call; `RUN_NAME=other run_stage NAME ARGS...` names the stage (run directory, log, tarball)
+# `other` instead, for a second run of one study. Needs T0, BUDGET, OUT and runs/ (the caller's). A stage already named in
 # runs/$DONE_FILE is skipped; one that finds its checkpoints under runs/NAME resumes (a warm machine keeps runs/);
 # a stage that runs out of time gets SIGTERM (train.py checkpoints) and is resumed by the next call on the same
 # machine. Its run directory, without checkpoints, is tarred into $OUT/NAME.tgz after every call, finished or not.
@@ -16,12 +17,13 @@ touch runs/$DONE_FILE
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/gpu.txt 2>&1
 left() { echo $((T0 + BUDGET - $(date +%s) - 45)); }
 run_stage() {
-  local stage=$1; shift
+  local sweep=$1; shift
+  local stage=${RUN_NAME:-$sweep}
   grep -q "^$stage\$" runs/$DONE_FILE 2>/dev/null && return 0
   [ $(left) -lt 120 ] && return 1
   local dir=runs/$stage args
   if ls $dir/checkpoints 2>/dev/null | grep -q '^[0-9]'; then args="--resume $dir"
-  else rm -rf $dir; args="--sweep $stage --out $dir $*"; fi
+  else rm -rf $dir; args="--sweep $sweep --out $dir $*"; fi
   echo "== $(date +%T) $stage: python train.py $args (SIGTERM in $(left)s)" | tee -a $OUT/log.txt
   timeout -s TERM -k 40 $(left) python train.py $args --no-progress --checkpoint-every 1024000 2>&1 \
     | grep -v -e "Failed to import warp" -e "Failed to import mujoco_warp" > runs/$stage.log
