@@ -36,7 +36,8 @@ So at 0.03 the penalty charges a walking gait about a fifth to a quarter of its 
 gait's 1.77 at its 15 J) and changes how it walks, without making standing still (0.05 per decision) the better
 policy; early in training it dominates the reward of a policy that moves without walking. Whether it leaves still
 learners at some onsets is what the study measures (the 2 onset-0 pilot learners, β 5e-3, both walked); a stronger
-penalty is one flag away (`--grid penalty=0.03,0.1`).
+penalty is one flag away (`--grid penalty=0.1`: results/walker_penalty_0.1, 20 seeds on a GPU, still learners
+none, the onset-0 gait slower and cheaper and its return lower than the 400K / 800K learners').
 
 Budget: 4M learner steps (782 updates). results/walker_cpu (the same learner without the penalty, CPU, 2 seeds)
 walks by 256K steps (return 38 -> 1,300 per 1000-decision episode) and reaches 2,250 (≈ 2.2 m/s, no falls) at 1M,
@@ -312,6 +313,10 @@ def render_report(spec, metrics, conds, late, still, known, threshold, ref_text,
                   "interrupted; `train.py --resume` continues it from its checkpoint): the late window ends there, so "
                   "every comparison below is of the curves at that point (the convergence table says how far they "
                   "still move).", ""]
+    elif not few and STEPS / 2 <= float(steps[-1]) < STEPS:
+        lines += [f"**A shorter budget than the study's {STEPS:,} learner steps** ({int(steps[-1]):,}, as planned by "
+                  "`--steps`): every comparison below is of the curves at that point (the convergence table says how "
+                  "far they still move).", ""]
     elif float(steps[-1]) < STEPS or few:
         lines += [f"**Smoke-sized run** (fewer than {STEPS:,} steps or {SEEDS} seeds per condition): the numbers "
                   "below test the pipeline, not the hypothesis.", ""]
