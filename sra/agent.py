@@ -120,9 +120,10 @@ def load(run_dir: str, learner: int = 0, checkpoint: Optional[int] = None) -> Ag
         state = saver.restore(abstract, step)
     finally:
         saver.close()
-    # One learner's row, sliced on the host: indexing each device array would compile a gather per leaf shape
-    # (about 1.3 s of a 3-episode sra-play on a 2-core CPU).
-    one = jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[index]), state)
+    # One learner's row, sliced on the host and put back with device_put: indexing each device array would compile
+    # a gather per leaf shape (about 1.3 s of a 3-episode sra-play on a 2-core CPU), and jnp.asarray a conversion
+    # per leaf shape (0.4-0.7 s).
+    one = jax.tree.map(lambda x: jax.device_put(np.asarray(x)[index]), state)
     return Agent(config, cached_trainer(config), learners, index, one, run_dir, int(step))
 
 
@@ -191,7 +192,8 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
     curricula = tuple(curricula) if hyper is not None and state is not None else ()
     cache = (id(env), id(nets), actions, num_steps, tuple(map(id, curricula)))
     if cache not in _PLAYS:
-        stack = wrap_for_training(env, 1, action_ranges=any(c.action_ranges for c in curricula))
+        stack = wrap_for_training(env, 1, action_ranges=any(c.action_ranges for c in curricula),
+                                  unbatched_one=True)
         act = _act(nets, actions, env.action_size)
         stats = [s for s in episode_stats_of(env)]
         metric_names = tuple(getattr(env, "step_metrics", ()))

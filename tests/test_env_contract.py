@@ -242,3 +242,28 @@ def test_the_base_keeps_the_contract_of_a_task_only_env():
         s2 = env.step(env.reset(jax.random.PRNGKey(1)), jnp.zeros(1))
         assert float(s2.done) == 1.0 and float(s2.metrics["nonfinite"]) == 1.0 and float(s2.reward) == 0.0
         assert np.all(np.asarray(s2.obs) == 0) and float(s2.info["truncation"]) == 0.0
+
+
+def test_one_env_without_vmap_steps_the_same_as_a_batch_of_one():
+    """`BatchOfOne` (sra-play's stack: no vmap, faster to trace) against `Batched(env, 1)` on the point mass,
+    through two auto-resets: every leaf of every state bit for bit. And a task-only env auto-resets as often."""
+    env = envs.make("point_mass", episode_length=3)
+    stacks = [wrap_for_training(env, 1, unbatched_one=one) for one in (False, True)]
+
+    def run(stack):
+        def body(s, a):
+            s = stack.step(s, a)
+            return s, s
+
+        actions = jax.random.uniform(jax.random.PRNGKey(2), (7, 1, stack.action_size), minval=-1, maxval=1)
+        return jax.lax.scan(body, stack.reset(jax.random.split(jax.random.PRNGKey(0), 1)), actions)[1]
+
+    batched, one = (jax.jit(run, static_argnums=0)(s) for s in stacks)
+    with registered_task_only():  # a task that leaves `done` alone (state.replace) still ends its episodes once
+        task_only = jax.jit(run, static_argnums=0)(wrap_for_training(envs.make(TASK_ONLY, episode_length=3), 1))
+    assert np.asarray(task_only.info["t"]).ravel().tolist() == [1, 2, 0, 1, 2, 0, 1]
+    assert type(stacks[1].env).__name__ == "BatchOfOne", type(stacks[1].env)
+    assert np.asarray(batched.info["t"]).ravel().tolist() == [1, 2, 0, 1, 2, 0, 1]  # two auto-resets
+    assert jax.tree.structure(batched) == jax.tree.structure(one)
+    for a, b in zip(jax.tree.leaves(batched), jax.tree.leaves(one)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

@@ -233,8 +233,10 @@ class MjxTask(Env):
         then the episode clock: `info['t']` advances and wraps at `config.episode_length`, `info['truncation']`
         is 1 where the decision hit the limit (not where the task ended it), `done` is 1 at either. A decision that
         left the physics non-finite ends the episode with a zero observation and `nonfinite_reward` (0 unless the
-        task says otherwise; `metrics['nonfinite']` says so)."""
-        nxt = self.step_task(state, action)
+        task says otherwise; `metrics['nonfinite']` says so). `step_task` sees `done` = 0: a task that never ends
+        an episode itself may leave it alone (`state.replace(...)`), even on the decision after an auto-reset, whose
+        state carries the finished episode's done = 1."""
+        nxt = self.step_task(state.replace(done=jnp.zeros_like(state.done)), action)
         nonfinite = self.nonfinite(nxt.pipeline_state)
         t, truncated = self.clock(state.info, nonfinite, ended=nxt.done > 0)
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
