@@ -244,26 +244,39 @@ def test_the_base_keeps_the_contract_of_a_task_only_env():
         assert np.all(np.asarray(s2.obs) == 0) and float(s2.info["truncation"]) == 0.0
 
 
+def _run_seven_steps(stack):
+    def body(s, a):
+        s = stack.step(s, a)
+        return s, s
+
+    actions = jax.random.uniform(jax.random.PRNGKey(2), (7, 1, stack.action_size), minval=-1, maxval=1)
+    return jax.lax.scan(body, stack.reset(jax.random.split(jax.random.PRNGKey(0), 1)), actions)[1]
+
+
 def test_one_env_without_vmap_steps_the_same_as_a_batch_of_one():
     """`BatchOfOne` (sra-play's stack: no vmap, faster to trace) against `Batched(env, 1)` on the point mass,
-    through two auto-resets: every leaf of every state bit for bit. And a task-only env auto-resets as often."""
+    through two auto-resets: every leaf of every state bit for bit; and a reset from one (1-D) key splits it as
+    `Batched` does."""
     env = envs.make("point_mass", episode_length=3)
     stacks = [wrap_for_training(env, 1, unbatched_one=one) for one in (False, True)]
-
-    def run(stack):
-        def body(s, a):
-            s = stack.step(s, a)
-            return s, s
-
-        actions = jax.random.uniform(jax.random.PRNGKey(2), (7, 1, stack.action_size), minval=-1, maxval=1)
-        return jax.lax.scan(body, stack.reset(jax.random.split(jax.random.PRNGKey(0), 1)), actions)[1]
-
-    batched, one = (jax.jit(run, static_argnums=0)(s) for s in stacks)
-    with registered_task_only():  # a task that leaves `done` alone (state.replace) still ends its episodes once
-        task_only = jax.jit(run, static_argnums=0)(wrap_for_training(envs.make(TASK_ONLY, episode_length=3), 1))
-    assert np.asarray(task_only.info["t"]).ravel().tolist() == [1, 2, 0, 1, 2, 0, 1]
+    batched, one = (jax.jit(_run_seven_steps, static_argnums=0)(s) for s in stacks)
     assert type(stacks[1].env).__name__ == "BatchOfOne", type(stacks[1].env)
     assert np.asarray(batched.info["t"]).ravel().tolist() == [1, 2, 0, 1, 2, 0, 1]  # two auto-resets
     assert jax.tree.structure(batched) == jax.tree.structure(one)
     for a, b in zip(jax.tree.leaves(batched), jax.tree.leaves(one)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    key = jax.random.PRNGKey(5)
+    from_batched, from_one = (s.reset(key) for s in stacks)
+    assert jax.tree.structure(from_batched) == jax.tree.structure(from_one)
+    for a, b in zip(jax.tree.leaves(from_batched), jax.tree.leaves(from_one)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_a_task_only_env_that_leaves_done_alone_resets_once_per_episode():
+    """`MjxTask.step` hands the task done = 0: a task that returns `state.replace(...)` without touching `done`
+    ends its episodes at the time limit only, not at every decision after its first episode."""
+    with registered_task_only():
+        states = jax.jit(_run_seven_steps, static_argnums=0)(
+            wrap_for_training(envs.make(TASK_ONLY, episode_length=3), 1))
+    assert np.asarray(states.info["t"]).ravel().tolist() == [1, 2, 0, 1, 2, 0, 1]
+    assert np.asarray(states.done).ravel().tolist() == [0, 0, 1, 0, 0, 1, 0]

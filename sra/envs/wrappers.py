@@ -86,7 +86,7 @@ class BatchOfOne(Batched):
         super().__init__(env, 1)
 
     def reset(self, rng: jax.Array) -> State:
-        return _lead(self.env.reset(rng if rng.ndim == 1 else rng[0]))
+        return _lead(self.env.reset(jax.random.split(rng, 1)[0] if rng.ndim == 1 else rng[0]))  # as Batched does
 
     def step(self, state: State, action: jax.Array) -> State:
         return _lead(self.env.step(*jax.tree.map(lambda x: x[0], (state, action))))
