@@ -8,6 +8,11 @@ within a module through module-scoped fixtures instead, and each module's compil
 fresh per-session cache back on (shared with the subprocesses the tests start) for local iteration. sra-play's own
 cache (`--compile-cache`, default under ~/.cache) is off for the suite too (`SRA_COMPILE_CACHE=""`, inherited by
 subprocesses); test_agent checks it with a cache of its own.
+
+XLA compiles the suite's programs at backend optimisation level 1 (LLVM -O1) instead of its default 2: most of the
+suite's time is compiling, which this cuts by about a third, while the training-heavy tests run about as fast (level 0
+made them much slower). Only float rounding changes (the golden runs stay within their tolerances); programs users
+compile keep XLA's default. `XLA_FLAGS` naming a level of its own wins; subprocesses inherit the setting.
 """
 
 import gc
@@ -17,6 +22,8 @@ import tempfile
 import pytest
 
 os.environ["SRA_COMPILE_CACHE"] = ""
+if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = " ".join(filter(None, [os.environ.get("XLA_FLAGS"), "--xla_backend_optimization_level=1"]))
 if os.environ.get("SRA_TEST_JAX_CACHE") == "1":
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="sra-test-jax-cache-"))
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")

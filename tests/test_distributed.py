@@ -17,6 +17,8 @@ ARGS = ["--env", "point_mass", "--preset", "tiny", "--seeds", "2", "--grid", "en
 
 def _env(**extra):
     env = {k: v for k, v in os.environ.items() if k not in ("SRA_COORDINATOR", "SRA_NUM_PROCESSES", "SRA_PROCESS_ID")}
+    if "XLA_FLAGS" in extra:  # on top of the suite's own (conftest.py)
+        extra["XLA_FLAGS"] = " ".join(filter(None, [env.get("XLA_FLAGS"), extra["XLA_FLAGS"]]))
     return dict(env, JAX_PLATFORMS="cpu", PYTHONUNBUFFERED="1", **extra)
 
 
