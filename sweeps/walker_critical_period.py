@@ -308,15 +308,15 @@ def render_report(spec, metrics, conds, late, still, known, threshold, ref_text,
              f"Late value: each learner's mean over the last {LATE:.0%} of the updates ({n_cols.size} updates, learner "
              f"steps {int(steps[n_cols[0]]):,}-{int(steps[-1]):,}); every test takes one value per learner.", ""]
     planned, few = int(cfg.get("total_steps", STEPS)), min(c.learners.size for c in conds) < SEEDS
+    at_that_point = ("every comparison below is of the curves at that point (the convergence table says how far they "
+                     "still move).")
     if not few and STEPS / 2 <= float(steps[-1]) < min(planned, STEPS):
         lines += [f"**Stopped at {int(steps[-1]):,} of the planned {planned:,} learner steps** (the run was "
                   "interrupted; `train.py --resume` continues it from its checkpoint): the late window ends there, so "
-                  "every comparison below is of the curves at that point (the convergence table says how far they "
-                  "still move).", ""]
+                  + at_that_point, ""]
     elif not few and STEPS / 2 <= float(steps[-1]) < STEPS:
         lines += [f"**A shorter budget than the study's {STEPS:,} learner steps** ({int(steps[-1]):,}, as planned by "
-                  "`--steps`): every comparison below is of the curves at that point (the convergence table says how "
-                  "far they still move).", ""]
+                  "`--steps`): " + at_that_point, ""]
     elif float(steps[-1]) < STEPS or few:
         lines += [f"**Smoke-sized run** (fewer than {STEPS:,} steps or {SEEDS} seeds per condition): the numbers "
                   "below test the pipeline, not the hypothesis.", ""]
