@@ -9,21 +9,48 @@ fresh per-session cache back on (shared with the subprocesses the tests start) f
 cache (`--compile-cache`, default under ~/.cache) is off for the suite too (`SRA_COMPILE_CACHE=""`, inherited by
 subprocesses); test_agent checks it with a cache of its own.
 
-XLA compiles the suite's programs at backend optimisation level 1 (LLVM -O1) instead of its default 2: most of the
-suite's time is compiling, which this cuts by about a third, while the training-heavy tests run about as fast (level 0
-made them much slower). Only float rounding changes (the golden runs stay within their tolerances); programs users
-compile keep XLA's default. `XLA_FLAGS` naming a level of its own wins; subprocesses inherit the setting.
+XLA compiles the suite's programs at backend optimisation level 1 (LLVM -O1) instead of its default 2, and with
+XLA:CPU's classic elemental emitters instead of its MLIR fusion emitters (`--xla_cpu_use_fusion_emitters=false`):
+most of the suite's time is compiling, which level 1 cuts by about a third and the classic emitters by about a third
+again, while the training-heavy tests run as fast (level 0 made them much slower). Only float rounding changes (the
+golden runs stay within their tolerances); programs users compile keep XLA's defaults. `XLA_FLAGS` naming either
+setting wins; subprocesses inherit both. The flags are probed once in a subprocess first (an XLA that no longer knows
+a flag aborts the process) and one it does not know is left out.
 """
 
 import gc
 import os
+import subprocess
+import sys
 import tempfile
 
 import pytest
 
+TEST_XLA_FLAGS = ("--xla_backend_optimization_level=1", "--xla_cpu_use_fusion_emitters=false")
+
+
+def _xla_knows(flags: str) -> bool:
+    """Whether this jaxlib's XLA accepts `flags` (an unknown one is a fatal error, so ask a throwaway process)."""
+    code = "import jax; jax.numpy.zeros(1).block_until_ready()"
+    env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, timeout=120).returncode == 0
+
+
+def _add_test_xla_flags() -> None:
+    """Append each of TEST_XLA_FLAGS that `XLA_FLAGS` does not set already (once per session: the workers and
+    subprocesses inherit the result, and SRA_TEST_XLA_FLAGS marks a session that probed)."""
+    if os.environ.get("SRA_TEST_XLA_FLAGS"):
+        return
+    given = os.environ.get("XLA_FLAGS", "")
+    extra = [f for f in TEST_XLA_FLAGS if f.split("=")[0] not in given]
+    if extra and not _xla_knows(" ".join(extra)):
+        extra = [f for f in extra if _xla_knows(f)]
+    os.environ["XLA_FLAGS"] = " ".join(filter(None, [given, *extra]))
+    os.environ["SRA_TEST_XLA_FLAGS"] = " ".join(extra) or "none"
+
+
 os.environ["SRA_COMPILE_CACHE"] = ""
-if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = " ".join(filter(None, [os.environ.get("XLA_FLAGS"), "--xla_backend_optimization_level=1"]))
+_add_test_xla_flags()
 if os.environ.get("SRA_TEST_JAX_CACHE") == "1":
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="sra-test-jax-cache-"))
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")

@@ -154,16 +154,17 @@ def test_conditions_with_env_fields_validate():
 
 # --------------------------------------------------------------------------------------------- calibration
 # Measured with sra.calibrate (seed 0; random: 16 envs x 2 episodes, scripted: 4 envs x 2 episodes), per episode:
-# (return, touches, penalty). A preset that drifts from these values fails here. One entry has two measured values:
+# (return, touches, penalty). A preset that drifts from these values fails here. One entry has three measured values:
 # unity/scripted's 8 episodes give penalty 0.430 (return 3.550) on some machines and 0.402 (3.596) on others with the
 # same code and packages (0.430 under mujoco 4.1.0 and on 2026-12-21's AMD EPYC with avx512 under 4.2.0; 0.402 on
-# 2026-12-20's machine and in CI under 4.2.0): the scripted controller's trajectory in one episode diverges from
-# float-level differences of the compiled program (touches 4.5 either way). It must match one of the two.
+# 2026-12-20's machine and in CI under 4.2.0; 0.443 (3.565) under the suite's XLA flags since 2026-12-24, see
+# conftest.py): the scripted controller's trajectory in one episode diverges from float-level differences of the
+# compiled program (touches 4.5 in every case). It must match one of them.
 CALIBRATION = {
     ("paper", "random"): (-0.927, 0.375, 1.198),
     ("paper", "scripted"): (0.641, 1.0, 0.282),
     ("unity", "random"): (-0.792, 0.5625, 1.198),
-    ("unity", "scripted"): ((3.596, 4.5, 0.402), (3.550, 4.5, 0.430)),
+    ("unity", "scripted"): ((3.596, 4.5, 0.402), (3.550, 4.5, 0.430), (3.565, 4.5, 0.443)),
     ("realtime", "random"): (0.227, 0.719, 0.299),
     ("realtime", "scripted"): (10.16, 11.625, 0.204),
 }

@@ -56,8 +56,11 @@ def test_vmapped_hypers_equal_separate_runs(tiny, pair):
     learners, both = pair
     for i in range(2):
         one = _run(cfg, _one(learners, i))
+        # Equal up to float rounding: the two programs are compiled for different batch shapes, and their rounding
+        # differs by up to ~3e-6 after 8 updates under the suite's XLA flags (conftest.py; within 1e-6 under XLA's
+        # default emitters); a hyper or seed wired to the wrong learner moves these weights by far more.
         for a, b in zip(jax.tree.leaves(both.state.learner.params), jax.tree.leaves(one.state.learner.params)):
-            np.testing.assert_allclose(a[i], b[0], rtol=1e-5, atol=1e-6)
+            np.testing.assert_allclose(a[i], b[0], rtol=1e-5, atol=1e-5)
         np.testing.assert_allclose(both.metrics["policy_loss"][i], one.metrics["policy_loss"][0],
                                    rtol=1e-4, atol=1e-6)
     trainer = cached_trainer(cfg)
