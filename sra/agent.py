@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import os
 import sys
 from typing import Any, Dict, NamedTuple, Optional
@@ -171,6 +172,23 @@ class Rollout(NamedTuple):
 
 _PLAYS: dict = {}
 
+QUICK_COMPILE = {"xla_cpu_use_fusion_emitters": False}
+"""XLA options for the rollout, a program compiled for one short run (3,000 decisions take ~0.1 s; its compile ~5 s
+on a 2-core CPU): XLA:CPU's classic elemental emitters instead of its MLIR fusion emitters compile it about a third
+faster. Only float rounding differs from XLA's defaults; the training programs keep those."""
+
+
+@functools.lru_cache(maxsize=None)
+def quick_compile_options() -> Dict[str, Any]:
+    """QUICK_COMPILE where the backend is a CPU whose XLA knows those options, else none (XLA's defaults)."""
+    if jax.default_backend() != "cpu":
+        return {}
+    try:
+        jax.jit(lambda x: x + 1, compiler_options=QUICK_COMPILE)(np.float32(0)).block_until_ready()
+    except jax.errors.JaxRuntimeError:  # "No such compile option": an XLA without the classic emitters
+        return {}
+    return dict(QUICK_COMPILE)
+
 
 def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actions: Optional[str] = None,
          hyper=None, state=None, curricula=()) -> Rollout:
@@ -222,7 +240,8 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
             _, out = jax.lax.scan(step, s, jax.random.split(k_run, num_steps))
             return out
 
-        _PLAYS[cache] = (env, nets, jax.jit(run if nets is None else pinned_precision(nets.config, run)))
+        _PLAYS[cache] = (env, nets, jax.jit(run if nets is None else pinned_precision(nets.config, run),
+                                            compiler_options=quick_compile_options()))
     out = jax.device_get(_PLAYS[cache][2](learner, hyper, state, key))
     done = np.asarray(out["done"]) > 0
     flags = set(getattr(env, "flag_metrics", ()))

@@ -82,6 +82,29 @@ def test_rollout_episodes_and_policy(goal_run):
         sra.rollout(agent, steps=5, episodes=1)
 
 
+def test_the_rollouts_quick_compile_is_the_default_codegens_rollout(goal_run, monkeypatch):
+    """sra-play compiles its rollout with XLA:CPU's classic emitters (agent.QUICK_COMPILE): the same trajectory as
+    XLA's fusion emitters give, up to float rounding; an XLA that lacks the option gets its defaults, not an error."""
+    from sra import agent as A
+    agent = sra.load(goal_run[0])
+    quick = sra.rollout(agent, episodes=3, key=jax.random.PRNGKey(7))
+    try:
+        for options, expect in (({"xla_cpu_use_fusion_emitters": True}, True), ({"xla_no_such_option": 1}, False)):
+            monkeypatch.setattr(A, "QUICK_COMPILE", options)
+            monkeypatch.setattr(A, "_PLAYS", {})
+            A.quick_compile_options.cache_clear()
+            assert A.quick_compile_options() == (options if expect else {})
+            other = sra.rollout(agent, episodes=3, key=jax.random.PRNGKey(7))
+            np.testing.assert_allclose(other.trajectory.qpos, quick.trajectory.qpos, rtol=1e-4, atol=1e-5)
+            np.testing.assert_allclose(other.episodes["return"], quick.episodes["return"], rtol=1e-4, atol=1e-5)
+    finally:
+        A.quick_compile_options.cache_clear()
+    monkeypatch.setattr(A, "quick_compile_options", lambda: {"xla_no_such_option": 1})  # play compiles with them
+    monkeypatch.setattr(A, "_PLAYS", {})
+    with pytest.raises(jax.errors.JaxRuntimeError, match="No such compile option"):
+        sra.rollout(agent, episodes=3, key=jax.random.PRNGKey(7))
+
+
 def test_load_errors(tmp_path, goal_run):
     d, _, _ = goal_run
     with pytest.raises(FileNotFoundError, match="does not exist"):
