@@ -33,7 +33,10 @@ def _xla_knows(flags: str) -> bool:
     """Whether this jaxlib's XLA accepts `flags` (an unknown one is a fatal error, so ask a throwaway process)."""
     code = "import jax; jax.numpy.zeros(1).block_until_ready()"
     env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
-    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, timeout=120).returncode == 0
+    try:
+        return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, timeout=120).returncode == 0
+    except subprocess.TimeoutExpired:  # a stalled probe leaves the flag out rather than stopping the suite
+        return False
 
 
 def _add_test_xla_flags() -> None:
