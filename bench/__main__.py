@@ -51,7 +51,7 @@ def run_bench(name: str, quick: bool, out: str, names, args) -> List[Dict]:
     if name == "babbling":
         return babbling.run(quick)
     if name == "stages":
-        return stages.run(quick, n)
+        return stages.run(quick, n, variants=args.switches)
     if name == "fixes":
         return train_throughput.run_fixes(quick, n)
     if name == "switches":
@@ -147,7 +147,7 @@ def main(argv=None) -> int:
     p.add_argument("--label", default=None, help="a label for this run's rows (e.g. the XLA_FLAGS it ran "
                    "under): labelled rows are kept beside unlabelled ones of the same benchmark and device")
     p.add_argument("--switches", type=lambda v: tuple(x.strip() for x in v.split(",") if x.strip()), default=None,
-                   help="switches: only these variants (comma list of their names, e.g. 'default,sparse mass "
+                   help="switches, stages: only these variants (comma list of their names, e.g. 'default,sparse mass "
                         "matrix'); the first is the baseline")
     p.add_argument("--seeds", type=int, default=None, help="parity: seeds per trainer (default 5; quick 2)")
     args = p.parse_args(argv)

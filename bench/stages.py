@@ -19,6 +19,7 @@ device; they are for finding where the time goes, so the shares matter more than
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Dict, List, Optional, Sequence
 
 import jax
@@ -126,16 +127,23 @@ def measure(config: sra_config.Config, num_learners: int, repeats: int = 3) -> D
     return out
 
 
-def run(quick: bool = False, learners: Optional[Sequence[int]] = None) -> List[Dict]:
-    config = train_throughput.bench_config(quick)
+def run(quick: bool = False, learners: Optional[Sequence[int]] = None,
+        variants: Optional[Sequence[str]] = None) -> List[Dict]:
+    """The stage table at each learner count, for the default program or for named variants of
+    `train_throughput.SWITCHES` (e.g. `--switches "analytic dynamics"`: where the hand-derived arm's time goes)."""
+    base = train_throughput.bench_config(quick)
+    switches = dict(train_throughput.SWITCHES)
     rows = []
-    for n in learners or (QUICK_LEARNERS if quick else LEARNERS):
-        m = measure(config, n)
-        for stage in STAGES:
-            rows.append(common.row(
-                "stages", learners=m["learners"], stage=stage, rollout_length=config.rollout_length,
-                minibatches=config.num_minibatches, ms_per_update=1e3 * m[f"{stage}_s"],
-                share=m[f"{stage}_s"] / m["update_s"], compile_s=m.get(f"{stage}_compile_s")))
-        print(f"stages N={m['learners']}: " + ", ".join(
-            f"{s} {1e3 * m[f'{s}_s']:.0f} ms ({m[f'{s}_s'] / m['update_s']:.0%})" for s in STAGES), flush=True)
+    for variant in variants or ("default",):
+        config = dataclasses.replace(base, **switches[variant])
+        for n in learners or (QUICK_LEARNERS if quick else LEARNERS):
+            m = measure(config, n)
+            for stage in STAGES:
+                rows.append(common.row(
+                    "stages", variant=variant, learners=m["learners"], stage=stage,
+                    rollout_length=config.rollout_length, minibatches=config.num_minibatches,
+                    ms_per_update=1e3 * m[f"{stage}_s"], share=m[f"{stage}_s"] / m["update_s"],
+                    compile_s=m.get(f"{stage}_compile_s")))
+            print(f"stages {variant} N={m['learners']}: " + ", ".join(
+                f"{s} {1e3 * m[f'{s}_s']:.0f} ms ({m[f'{s}_s'] / m['update_s']:.0%})" for s in STAGES), flush=True)
     return rows

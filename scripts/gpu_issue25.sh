@@ -13,6 +13,8 @@
 #   scale     1 and 1024 learners, default and analytic dynamics (target: 1024 learners <= 1.3 x one learner's
 #             seconds per update)                                                  -> $OUT/bench/{results.json,md}
 #   cmdbuf_analytic  the switches default / analytic at LEARNERS under those command buffers (a labelled row)
+#   stages_analytic  where an update's time goes with the analytic arm at 1 and 1024 learners (why 1024 misses
+#             its 1.3x target)                                                   -> $OUT/bench/{results.json,md}
 #   env       the env stack against bare mjx.step at 1K-64K envs (target >= 0.9)  -> $OUT/bench/{results.json,md}
 #   bash scripts/gpu_issue25.sh   (carry .whl)        then: BENCHMARKS.md, "Issue 25"
 source scripts/gpu_bench_lib.sh
@@ -46,6 +48,7 @@ for part in $PARTS; do
     switches) step 170 --only switches --learners $L ;;
     stages) step 120 --only stages --learners $L ;;
     scale) step 300 --only switches --learners 1,1024 --switches "default,analytic dynamics" ;;
+    stages_analytic) step 300 --only stages --learners 1,1024 --switches "analytic dynamics" ;;
     env) step 200 --only env ;;
     cmdbuf_analytic) XLA_FLAGS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,WHILE,CONDITIONAL" \
               step 240 --only switches --learners $L --switches "default,analytic dynamics" \
