@@ -9,9 +9,11 @@ from sra.config import preset
 
 def test_reacher_learns_within_a_cpu_budget():
     # `python train.py`'s learner (the paper's, penalty from 400K steps) on the `realtime` env preset (ISI 250
-    # physics steps: ~13 touches per episode once learnt, so learning shows in touches within 2.5M learner steps,
-    # about a minute of 2-core CPU time; the paper preset allows about one touch per episode).
-    cfg, h = preset("cpu", total_steps=2_500_000, env_preset="realtime")
+    # physics steps: ~12 touches per episode once learnt, so learning shows in touches; the paper preset allows
+    # about one touch per episode). 1.5M learner steps, about a minute of 2-core CPU time. Measured 2026-12-24 (seed
+    # 0, the suite's XLA flags): touches per episode 2.05 over the first 10 updates and 9.2 over the last 40
+    # (thresholds below: 3.1 and 4.05), response time 339 -> 43 decisions; a 2.5M-step run plateaus at 12 from 1.75M.
+    cfg, h = preset("cpu", total_steps=1_500_000, env_preset="realtime")
     res = sweep.run(cfg, sweep.grid(h, seeds=[0]), progress=False)
     touches = res.metrics["touches"][0]
     # The first updates act with the untrained policy: random Gaussian actions (std 1/3 after ML-Agents'
