@@ -94,6 +94,25 @@ def _act(nets, mode: str, action_size: Optional[int] = None):
 def load(run_dir: str, learner: int = 0, checkpoint: Optional[int] = None) -> Agent:
     """Learner `learner` (a row of the run's learner table; negative counts from the end) of the run in
     `run_dir`, from its newest checkpoint (or `checkpoint`, an update number)."""
+    return _restore(_read_run(run_dir, learner, checkpoint))
+
+
+class _RunSpec(NamedTuple):
+    """What a run directory says before any array is read: enough to build (and compile) a learner's programs."""
+    run_dir: str
+    config: Any
+    learners: Any
+    index: int
+    step: int
+    abstract: Any             # the run's batched TrainState as ShapeDtypeStructs (what the checkpoint holds)
+
+    @property
+    def one(self):
+        """One learner's TrainState as ShapeDtypeStructs: the shapes `_restore` gives the Agent."""
+        return jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape[1:], a.dtype), self.abstract)
+
+
+def _read_run(run_dir: str, learner: int = 0, checkpoint: Optional[int] = None) -> _RunSpec:
     from sra.config import Config
     from sra.learners import Learners
     from sra.loop import cached_trainer
@@ -107,25 +126,32 @@ def load(run_dir: str, learner: int = 0, checkpoint: Optional[int] = None) -> Ag
     n = learners.size
     if not -n <= int(learner) < n:
         raise ValueError(f"learner {learner} is out of range: {run_dir} holds {n} learner(s) (0..{n - 1})")
-    index = int(learner) % n
     saver = ckpt.Checkpointer(run_dir)
     try:
         step = saver.latest() if checkpoint is None else int(checkpoint)
-        if step is None:
-            raise ckpt.CheckpointError(f"{run_dir} has no checkpoint yet (checkpoints/ is empty): nothing to load; "
-                                       f"resume the run with --resume {run_dir}")
-        programs = compile_programs(config, n)
-        hyper = pad(learners.hyper, programs.padded)
-        keys = pad(learners.keys(), programs.padded)
-        abstract = jax.eval_shape(jax.vmap(cached_trainer(config).init), hyper, keys)
-        state = saver.restore(abstract, step)
+    finally:
+        saver.close()
+    if step is None:
+        raise ckpt.CheckpointError(f"{run_dir} has no checkpoint yet (checkpoints/ is empty): nothing to load; "
+                                   f"resume the run with --resume {run_dir}")
+    padded = compile_programs(config, n).padded
+    abstract = jax.eval_shape(jax.vmap(cached_trainer(config).init), pad(learners.hyper, padded),
+                              pad(learners.keys(), padded))
+    return _RunSpec(run_dir, config, learners, int(learner) % n, int(step), abstract)
+
+
+def _restore(spec: _RunSpec) -> Agent:
+    from sra.loop import cached_trainer
+    saver = ckpt.Checkpointer(spec.run_dir)
+    try:
+        state = saver.restore(spec.abstract, spec.step)
     finally:
         saver.close()
     # One learner's row, sliced on the host and put back with device_put: indexing each device array would compile
     # a gather per leaf shape (about 1.3 s of a 3-episode sra-play on a 2-core CPU), and jnp.asarray a conversion
     # per leaf shape (0.4-0.7 s).
-    one = jax.tree.map(lambda x: jax.device_put(np.asarray(x)[index]), state)
-    return Agent(config, cached_trainer(config), learners, index, one, run_dir, int(step))
+    one = jax.tree.map(lambda x: jax.device_put(np.asarray(x)[spec.index]), state)
+    return Agent(spec.config, cached_trainer(spec.config), spec.learners, spec.index, one, spec.run_dir, spec.step)
 
 
 def from_result(result, learner: int = 0) -> Agent:
@@ -196,9 +222,6 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
     """Roll one env out for `num_steps` decisions through the training stack; see `rollout`. With `hyper` and the
     learner's `state` (its TrainState), each of `curricula` (the trainer's) writes its inputs as they stood at the
     end of training (`inputs_at`)."""
-    from sra.envs.wrappers import wrap_for_training
-    from sra.loop import write_loop_inputs
-
     actions = ("deterministic" if learner is not None else "random") if actions is None else actions
     if actions not in ACTIONS:
         raise ValueError(f"actions must be one of {', '.join(ACTIONS)}, got {actions!r}")
@@ -209,6 +232,39 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
         raise ValueError(f"num_steps must be >= 1, got {num_steps!r}")
     key = jax.random.PRNGKey(0) if key is None else key
     curricula = tuple(curricula) if hyper is not None and state is not None else ()
+    out = jax.device_get(_play_program(env, nets, actions, num_steps, curricula)(learner, hyper, state, key))
+    done = np.asarray(out["done"]) > 0
+    flags = set(getattr(env, "flag_metrics", ()))
+    traj = Trajectory(np.asarray(out["qpos"]), np.asarray(out["reward"]), done,
+                      {k: np.asarray(v) for k, v in out["scene"].items()},
+                      {k: np.asarray(v) > 0 if k in flags else np.asarray(v) for k, v in out["metrics"].items()})
+    names = [st.name for st in episode_stats_of(env)]  # the env's declared order (device_get sorts dict keys)
+    return Rollout(traj, {k: np.asarray(out["episode"][k])[done] for k in names})
+
+
+
+class _Program:
+    """A rollout program of `play` (kept, with the env and networks its cache key names by id, in `_PLAYS`), and
+    the executable `_compile_ahead` made of it, if any."""
+
+    def __init__(self, env, nets, jitted):
+        self.env, self.nets, self.jitted = env, nets, jitted
+        self.ahead = None     # a Future of a Compiled, from _compile_ahead
+
+    def __call__(self, *args):
+        if self.ahead is not None:
+            try:
+                return self.ahead.result()(*args)
+            except TypeError:  # arguments of other shapes or types than it was compiled for: the jitted program
+                pass
+        return self.jitted(*args)
+
+
+def _play_program(env, nets, actions: str, num_steps: int, curricula) -> _Program:
+    """`play`'s jitted rollout of `num_steps` decisions (built once per env, networks, actions and curricula)."""
+    from sra.envs.wrappers import wrap_for_training
+    from sra.loop import write_loop_inputs
+
     cache = (id(env), id(nets), actions, num_steps, tuple(map(id, curricula)))
     if cache not in _PLAYS:
         stack = wrap_for_training(env, 1, action_ranges=any(c.action_ranges for c in curricula),
@@ -241,16 +297,26 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
             _, out = jax.lax.scan(step, s, jax.random.split(k_run, num_steps))
             return out
 
-        _PLAYS[cache] = (env, nets, jax.jit(run if nets is None else pinned_precision(nets.config, run),
-                                            compiler_options=quick_compile_options()))
-    out = jax.device_get(_PLAYS[cache][2](learner, hyper, state, key))
-    done = np.asarray(out["done"]) > 0
-    flags = set(getattr(env, "flag_metrics", ()))
-    traj = Trajectory(np.asarray(out["qpos"]), np.asarray(out["reward"]), done,
-                      {k: np.asarray(v) for k, v in out["scene"].items()},
-                      {k: np.asarray(v) > 0 if k in flags else np.asarray(v) for k, v in out["metrics"].items()})
-    names = [st.name for st in episode_stats_of(env)]  # the env's declared order (device_get sorts dict keys)
-    return Rollout(traj, {k: np.asarray(out["episode"][k])[done] for k in names})
+        _PLAYS[cache] = _Program(env, nets, jax.jit(run if nets is None else pinned_precision(nets.config, run),
+                                                    compiler_options=quick_compile_options()))
+    return _PLAYS[cache]
+
+
+def _compile_ahead(agent_spec: "_RunSpec", *, key, num_steps: int, actions: str):
+    """Trace `play`'s rollout for the learner `agent_spec` names from its shapes alone (this thread) and compile it
+    in a background thread (XLA releases the GIL), so that restoring the checkpoint and starting the renderer run
+    meanwhile; the `play` call with the restored learner then uses the compiled program."""
+    import concurrent.futures
+    from sra.loop import cached_trainer
+    trainer = cached_trainer(agent_spec.config)
+    one = agent_spec.one
+    hyper = jax.tree.map(lambda x: x[agent_spec.index], agent_spec.learners.hyper)
+    program = _play_program(trainer.env, trainer.nets, actions, num_steps, tuple(trainer.curricula))
+    lowered = program.jitted.lower(one.learner, hyper, one, key)
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="sra-play-compile")
+    program.ahead = pool.submit(lowered.compile)
+    pool.shutdown(wait=False)
+    return program.ahead
 
 
 def rollout(agent, steps: Optional[int] = None, key: Optional[jax.Array] = None, *, episodes: Optional[int] = None,
@@ -262,12 +328,7 @@ def rollout(agent, steps: Optional[int] = None, key: Optional[jax.Array] = None,
     'zero'. Returns the `Trajectory` (what `sra.render.frames` draws) and the statistics of every episode that
     finished, per statistic the env declares (`return`, `length`, the reacher's `touches`, ...)."""
     env = agent.env if isinstance(agent, Agent) else agent
-    if steps is None:
-        length = getattr(env, "fixed_episode_length", None) or getattr(getattr(env, "config", None),
-                                                                         "episode_length", 1000)
-        steps = length * (1 if episodes is None else int(episodes))
-    elif episodes is not None:
-        raise ValueError("give steps or episodes, not both")
+    steps = _num_steps(env, steps, episodes)
     if not isinstance(agent, Agent):
         if actions in ("deterministic", "sample"):
             raise ValueError(f"actions={actions!r} needs an Agent (sra.load); a bare env plays 'random' or 'zero'")
@@ -275,6 +336,17 @@ def rollout(agent, steps: Optional[int] = None, key: Optional[jax.Array] = None,
     return play(env, agent.nets, agent.learner, key=key, num_steps=steps, actions=actions, hyper=agent.hyper,
                 state=agent.state, curricula=agent.trainer.curricula)
 
+
+
+def _num_steps(env, steps: Optional[int], episodes: Optional[int]) -> int:
+    """`rollout`'s decisions: `steps`, or `episodes` (default 1) whole episodes of the env's length (or 1000)."""
+    if steps is not None:
+        if episodes is not None:
+            raise ValueError("give steps or episodes, not both")
+        return steps
+    length = getattr(env, "fixed_episode_length", None) or getattr(getattr(env, "config", None),
+                                                                     "episode_length", 1000)
+    return length * (1 if episodes is None else int(episodes))
 
 # ------------------------------------------------------------------------------------------------- sra-play
 VIDEO_EVERY = 4
@@ -367,6 +439,7 @@ def _expected(e: Exception) -> bool:
 def _play_main(args) -> int:
     import threading
     from sra import render
+    from sra.loop import cached_trainer
     width, height = args.size if isinstance(args.size, tuple) else _size(args.size)
     if args.compile_cache:
         enable_compile_cache(args.compile_cache)
@@ -376,9 +449,17 @@ def _play_main(args) -> int:
         # Which headless GL backend starts is checked in a subprocess; let it run while JAX compiles the rollout.
         probe = threading.Thread(target=render.gl_backend, daemon=True)
         probe.start()
-    agent = load(args.run_dir, args.learner)
-    out = rollout(agent, episodes=args.episodes, key=jax.random.PRNGKey(args.seed),
-                  actions="sample" if args.stochastic else "deterministic")
+    spec = _read_run(args.run_dir, args.learner)
+    key, actions = jax.random.PRNGKey(args.seed), "sample" if args.stochastic else "deterministic"
+    env = cached_trainer(spec.config).env
+    steps = _num_steps(env, None, args.episodes)
+    # The rollout compiles in the background while the checkpoint is restored and the renderer starts.
+    _compile_ahead(spec, key=key, num_steps=steps, actions=actions)
+    agent = _restore(spec)
+    if args.video:
+        probe.join()
+        render.warm_up(env, width, height)
+    out = rollout(agent, steps, key=key, actions=actions)
     print(f"{args.run_dir}: learner {agent.index} (condition '{agent.condition}', seed {agent.seed}), "
           f"update {agent.updates_done}, {'stochastic' if args.stochastic else 'deterministic'} policy")
     names = list(out.episodes)
@@ -388,7 +469,6 @@ def _play_main(args) -> int:
         print(f"| {i + 1} | " + " | ".join(f"{float(out.episodes[k][i]):.4g}" for k in names) + " |")
     if not args.video:
         return 0
-    probe.join()
     steps = range(0, out.trajectory.num_steps, args.every)
     real_fps = 1.0 / float(agent.env.dt)
     fps = args.fps or real_fps

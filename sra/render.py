@@ -145,6 +145,21 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
             f"{type(e).__name__}: {str(e).rstrip('.')}.{tried} {GL_HELP}") from e
 
 
+def warm_up(env, width: int = 480, height: int = 360) -> None:
+    """Start the OpenGL context once and draw one frame of `env`'s model, then let it go: the first renderer of a
+    process pays the backend's start-up (on a 2-core CPU with EGL/llvmpipe about 0.8 s, later ones about 0.1 s), which
+    `sra-play` does here while its rollout compiles in the background."""
+    model = _scene_model(env, width, height)
+    renderer = make_renderer(model, width, height)
+    try:
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        renderer.update_scene(data)
+        renderer.render()
+    finally:
+        renderer.close()
+
+
 def _scene_model(env, width: int, height: int) -> mujoco.MjModel:
     """A copy of the env's CPU model, big enough offscreen, prepared by the env (`render_model`: e.g. the reacher
     puts its target geoms where its config has them)."""
@@ -320,7 +335,8 @@ class VideoWriter:
     """Writes frames (uint8 [H, W, 3], all the same size) to a .mp4 or .gif as they come.
 
     .mp4: the frames go raw through a pipe to ffmpeg (imageio-ffmpeg's binary), H.264 in yuv420p (odd sides are
-    padded by one pixel). ffmpeg is started with `start_new_session=True` rather than imageio's
+    padded by one pixel) at x264's `ultrafast` preset: on a 2-core CPU 750 frames of 480x360 encode in 0.75 s
+    instead of `veryfast`'s 1.2 s, into 135 instead of 44 KiB (the rendering beside it takes both cores). ffmpeg is started with `start_new_session=True` rather than imageio's
     `preexec_fn=os.setpgrp`: both keep a Ctrl-C in the terminal from killing the encoder mid-file, but a
     `preexec_fn` runs Python in the forked child, which runs JAX's at-fork hook ("os.fork() was called ... will
     likely lead to a deadlock") and can deadlock a multithreaded process; `start_new_session` is done by the C
@@ -369,7 +385,7 @@ class VideoWriter:
         self._log = tempfile.TemporaryFile()
         cmd = [ffmpeg_exe(), "-y", "-loglevel", "error", "-nostdin", "-f", "rawvideo", "-pix_fmt", "rgb24",
                "-s", f"{width}x{height}", "-r", f"{self.fps:g}", "-i", "pipe:0", "-an", "-c:v", "libx264",
-               "-preset", "veryfast", "-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+               "-preset", "ultrafast", "-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
                "-movflags", "+faststart", self.path]
         # start_new_session: see the class docstring (no preexec_fn, so no fork-time Python in the child).
         self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._log,

@@ -128,3 +128,37 @@ def test_sra_play_prints_episodes_and_errors_cleanly(goal_run, tmp_path):
     assert runs[1].stdout == runs[0].stdout
     bad = subprocess.run(play + [str(tmp_path / "nope")], capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert bad.returncode == 2 and "does not exist" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_the_rollout_compiled_ahead_from_shapes_is_the_one_played(goal_run, monkeypatch):
+    """sra-play compiles its rollout from the run's shapes in a background thread while the checkpoint is restored
+    (agent._compile_ahead): the play that follows runs that executable, not a second compile, with the trajectory
+    of the plain jitted rollout; arguments it was not compiled for fall back to the jitted program."""
+    from sra import agent as A
+    d, _, _ = goal_run
+    key = jax.random.PRNGKey(7)
+    monkeypatch.setattr(A, "_PLAYS", {})
+    plain = sra.rollout(sra.load(d, learner=1), episodes=3, key=key)
+    monkeypatch.setattr(A, "_PLAYS", {})
+    spec = A._read_run(d, learner=1)
+    ahead = A._compile_ahead(spec, key=key, num_steps=24, actions="deterministic")
+    agent = A._restore(spec)
+    ahead.result()
+    (program,) = A._PLAYS.values()
+    jitted, calls = program.jitted, []
+    program.jitted = lambda *args: calls.append(args) or jitted(*args)
+    out = sra.rollout(agent, episodes=3, key=key)
+    assert calls == []  # the compiled-ahead executable ran
+    np.testing.assert_array_equal(out.trajectory.qpos, plain.trajectory.qpos)
+    np.testing.assert_array_equal(out.episodes["return"], plain.episodes["return"])
+    compiled = program.ahead.result()
+    with pytest.raises(TypeError, match="Argument types differ"):  # what an executable says to other arguments
+        compiled(agent.learner, agent.hyper, agent.state, jnp.zeros(3, jnp.uint32))
+    other = sra.rollout(agent, episodes=3, key=jax.random.PRNGKey(8))
+    assert calls == []
+    program.ahead = type(program.ahead)()
+    program.ahead.set_result(lambda *args: compiled(*args[:3], jnp.zeros(3, jnp.uint32)))  # always mismatched
+    again = sra.rollout(agent, episodes=3, key=key)
+    assert len(calls) == 1  # fell back to the jitted program
+    np.testing.assert_array_equal(again.trajectory.qpos, plain.trajectory.qpos)
+    assert not np.array_equal(other.trajectory.qpos, plain.trajectory.qpos)  # another key, the same executable
