@@ -242,7 +242,6 @@ def play(env, nets=None, learner=None, *, key=None, num_steps: int = 1000, actio
     return Rollout(traj, {k: np.asarray(out["episode"][k])[done] for k in names})
 
 
-
 class _Program:
     """A rollout program of `play` (kept, with the env and networks its cache key names by id, in `_PLAYS`), and
     the executable `_compile_ahead` made of it, if any."""
