@@ -60,7 +60,7 @@ class Agent:
 
     @property
     def hyper(self):
-        return jax.tree.map(lambda x: x[self.index], self.learners.hyper)
+        return _hyper_of(self.learners, self.index)
 
     @property
     def seed(self) -> int:
@@ -89,6 +89,11 @@ def _act(nets, mode: str, action_size: Optional[int] = None):
             return ppo.deterministic_action(nets, learner.params, norm)
         return ppo.sample_action(nets, learner.params, norm, key)[1]
     return act
+
+
+def _hyper_of(learners, index: int):
+    """Learner `index`'s row of the learner table's traced values (what its programs take as `hyper`)."""
+    return jax.tree.map(lambda x: x[index], learners.hyper)
 
 
 def load(run_dir: str, learner: int = 0, checkpoint: Optional[int] = None) -> Agent:
@@ -309,9 +314,8 @@ def _compile_ahead(agent_spec: "_RunSpec", *, key, num_steps: int, actions: str)
     from sra.loop import cached_trainer
     trainer = cached_trainer(agent_spec.config)
     one = agent_spec.one
-    hyper = jax.tree.map(lambda x: x[agent_spec.index], agent_spec.learners.hyper)
     program = _play_program(trainer.env, trainer.nets, actions, num_steps, tuple(trainer.curricula))
-    lowered = program.jitted.lower(one.learner, hyper, one, key)
+    lowered = program.jitted.lower(one.learner, _hyper_of(agent_spec.learners, agent_spec.index), one, key)
     pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="sra-play-compile")
     program.ahead = pool.submit(lowered.compile)
     pool.shutdown(wait=False)
@@ -336,7 +340,6 @@ def rollout(agent, steps: Optional[int] = None, key: Optional[jax.Array] = None,
                 state=agent.state, curricula=agent.trainer.curricula)
 
 
-
 def _num_steps(env, steps: Optional[int], episodes: Optional[int]) -> int:
     """`rollout`'s decisions: `steps`, or `episodes` (default 1) whole episodes of the env's length (or 1000)."""
     if steps is not None:
@@ -346,6 +349,7 @@ def _num_steps(env, steps: Optional[int], episodes: Optional[int]) -> int:
     length = getattr(env, "fixed_episode_length", None) or getattr(getattr(env, "config", None),
                                                                      "episode_length", 1000)
     return length * (1 if episodes is None else int(episodes))
+
 
 # ------------------------------------------------------------------------------------------------- sra-play
 VIDEO_EVERY = 4

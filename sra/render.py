@@ -147,8 +147,8 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
 
 def warm_up(env, width: int = 480, height: int = 360) -> None:
     """Start the OpenGL context once and draw one frame of `env`'s model, then let it go: the first renderer of a
-    process pays the backend's start-up (on a 2-core CPU with EGL/llvmpipe about 0.8 s, later ones about 0.1 s), which
-    `sra-play` does here while its rollout compiles in the background."""
+    process pays the backend's start-up (on a 2-core CPU with EGL/llvmpipe about 0.8 s, later ones about 0.1 s),
+    which `sra-play` does here while its rollout compiles in the background."""
     model = _scene_model(env, width, height)
     renderer = make_renderer(model, width, height)
     try:
@@ -336,12 +336,12 @@ class VideoWriter:
 
     .mp4: the frames go raw through a pipe to ffmpeg (imageio-ffmpeg's binary), H.264 in yuv420p (odd sides are
     padded by one pixel) at x264's `ultrafast` preset: on a 2-core CPU 750 frames of 480x360 encode in 0.75 s
-    instead of `veryfast`'s 1.2 s, into 135 instead of 44 KiB (the rendering beside it takes both cores). ffmpeg is started with `start_new_session=True` rather than imageio's
-    `preexec_fn=os.setpgrp`: both keep a Ctrl-C in the terminal from killing the encoder mid-file, but a
-    `preexec_fn` runs Python in the forked child, which runs JAX's at-fork hook ("os.fork() was called ... will
-    likely lead to a deadlock") and can deadlock a multithreaded process; `start_new_session` is done by the C
-    fork-exec without Python code, so nothing is warned or risked. .gif: Pillow; each frame is kept as a
-    palette image (1 byte per pixel) until `close` writes the file.
+    instead of `veryfast`'s 1.2 s, into 135 instead of 44 KiB (the rendering beside it takes both cores). ffmpeg is
+    started with `start_new_session=True` rather than imageio's `preexec_fn=os.setpgrp`: both keep a Ctrl-C in the
+    terminal from killing the encoder mid-file, but a `preexec_fn` runs Python in the forked child, which runs JAX's
+    at-fork hook ("os.fork() was called ... will likely lead to a deadlock") and can deadlock a multithreaded
+    process; `start_new_session` is done by the C fork-exec without Python code, so nothing is warned or risked.
+    .gif: Pillow; each frame is kept as a palette image (1 byte per pixel) until `close` writes the file.
     Use as a context manager: leaving it, even by an exception (Ctrl-C), finishes the file with the frames so far.
     """
 
