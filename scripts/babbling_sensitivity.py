@@ -1,7 +1,7 @@
 """The full SAGG-RIAC on the 15-joint arm under three changes of its lower level, 20 seeds x 10,000 actions each
 (results/babbling_arm/sagg_riac_sensitivity.json): no exploration phase, eps_max 0.2, and each attempt starting
 where the last one ended. python scripts/babbling_sensitivity.py (CPU, ~10 min)."""
-import jax, numpy as np, dataclasses, json
+import jax, numpy as np, json
 from sra import babbling as B
 env = B.make_arm("bo2013")
 tests = env.sample_reachable(jax.random.PRNGKey(12345), 100)
