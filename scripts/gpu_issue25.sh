@@ -6,6 +6,7 @@
 #   sweep_analytic  the paper-size sweep (`train.py --sweep critical_period`: 40 learners x 6M steps) with the
 #             analytic dynamics, its wall-clock incl. compile (target <= 3 min)   -> $OUT/bench/sweep_analytic/
 #   profile_analytic  a jax.profiler trace of one analytic update (kernels per decision) -> $OUT/profile/
+#   profile_analytic_1024  the same at 1024 learners (what the stage table's 347-ms "rest" is)
 #   profile   a trace of one default update and of bare mjx.step at the same envs (2026-12-21: done at 1, 400)
 #   switches  Config.critic_one_pass / rollout_unroll / sgd_unroll against the default (done at 1 learner)
 #   stages    where an update's time goes: env, policy passes, GAE, SGD (done at 1 learner)
@@ -44,6 +45,7 @@ for part in $PARTS; do
     analytic) step 240 --only switches --learners $L --switches "default,analytic dynamics,sparse mass matrix" ;;
     sweep_analytic) sweep sweep_analytic --env-set dynamics=analytic ;;
     profile_analytic) profile --learners 1 --bare 0 --env-set dynamics=analytic ;;
+    profile_analytic_1024) profile --learners 1024 --bare 0 --env-set dynamics=analytic ;;
     profile) profile --learners $L ;;
     switches) step 170 --only switches --learners $L ;;
     stages) step 120 --only stages --learners $L ;;
