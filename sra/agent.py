@@ -472,20 +472,20 @@ def _play_main(args) -> int:
         print(f"| {i + 1} | " + " | ".join(f"{float(out.episodes[k][i]):.4g}" for k in names) + " |")
     if not args.video:
         return 0
-    steps = range(0, out.trajectory.num_steps, args.every)
+    drawn = range(0, out.trajectory.num_steps, args.every)  # the decisions that get a frame
     real_fps = 1.0 / float(agent.env.dt)
     fps = args.fps or real_fps
     speed = fps * args.every / real_fps
     bar = None
     if not args.no_progress:
         from tqdm.auto import tqdm
-        bar = tqdm(total=len(steps), unit="frame", desc="rendering", file=sys.stderr, dynamic_ncols=True,
+        bar = tqdm(total=len(drawn), unit="frame", desc="rendering", file=sys.stderr, dynamic_ncols=True,
                    leave=False)
     writer = render.VideoWriter(args.video, fps)
     try:
         with writer:
             for frame in render.iter_frames(agent.env, out.trajectory, width, height, camera=args.camera,
-                                            steps=steps, antialias=args.antialias):
+                                            steps=drawn, antialias=args.antialias):
                 writer.append(frame)
                 if bar is not None:
                     bar.update(1)
