@@ -10,10 +10,13 @@ from sra.config import preset
 def test_reacher_learns_within_a_cpu_budget():
     # `python train.py`'s learner (the paper's, penalty from 400K steps) on the `realtime` env preset (ISI 250
     # physics steps: ~12 touches per episode once learnt, so learning shows in touches; the paper preset allows
-    # about one touch per episode). 1.5M learner steps, about a minute of 2-core CPU time. Measured 2026-12-24 (seed
-    # 0, the suite's XLA flags): touches per episode 2.05 over the first 10 updates and 9.2 over the last 40
-    # (thresholds below: 3.1 and 4.05), response time 339 -> 43 decisions; a 2.5M-step run plateaus at 12 from 1.75M.
-    cfg, h = preset("cpu", total_steps=1_500_000, env_preset="realtime")
+    # about one touch per episode). 1.5M learner steps. The arm steps on its hand-derived dynamics (env field
+    # `dynamics='analytic'`, equal to MJX's step within 1e-4 over 1000 decisions: test_hinge_chain), which halves
+    # this test's compile and run (51 s against 98 s with MJX on the 2-core CPU, 2026-12-24); MJX's own path is
+    # pinned by test_golden. Measured then (seed 0, the suite's XLA flags): touches per episode 1.88 over the first
+    # 10 updates and 6.7 over the last 40 (thresholds below: 2.8 and 3.9), response time 363 -> 76 decisions; with
+    # MJX's step 2.05 -> 9.2 touches, 339 -> 43 decisions (one learner is chaotic: these differ by seed alone).
+    cfg, h = preset("cpu", total_steps=1_500_000, env_preset="realtime", env_overrides=(("dynamics", "analytic"),))
     res = sweep.run(cfg, sweep.grid(h, seeds=[0]), progress=False)
     touches = res.metrics["touches"][0]
     # The first updates act with the untrained policy: random Gaussian actions (std 1/3 after ML-Agents'
