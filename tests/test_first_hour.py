@@ -94,6 +94,19 @@ def test_writing_an_mp4_in_a_jax_process_gives_no_fork_warning(tmp_path):
     assert "os.fork()" not in out.stderr, out.stderr
 
 
+def test_import_sra_is_light_and_mjx_imports_quietly():
+    """`import sra` and the analysis load neither jax nor MJX; MJX's first import, whoever makes it (here a user's
+    `from mujoco import mjx`, then brax through sra.ppo), prints nothing (no "Failed to import warp" line)."""
+    code = ("import sys, sra, sra.analysis\n"
+            "assert 'mujoco.mjx' not in sys.modules and 'jax' not in sys.modules, sorted(sys.modules)\n"
+            "from mujoco import mjx\n"
+            "import sra.ppo, sra.envs\n"
+            "assert callable(mjx.step)\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout == "", r.stdout
+
+
 def test_save_video_arguments_the_wrong_way_round(tmp_path):
     from sra import render
     video = np.zeros((2, 8, 8, 3), np.uint8)
