@@ -15,10 +15,10 @@ class _QuietMjxImport:
     def find_spec(self, fullname, path=None, target=None):
         if fullname != self.name:
             return None
+        import importlib.util
         import sys
-        from importlib.machinery import PathFinder
         sys.meta_path[:] = [f for f in sys.meta_path if f is not self]
-        spec = PathFinder.find_spec(fullname, path)
+        spec = importlib.util.find_spec(fullname)  # the finders after this one (site-packages, editable installs)
         if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
             return spec
         loader, run = spec.loader, spec.loader.exec_module
@@ -39,6 +39,7 @@ def _install_quiet_mjx_import() -> None:
 
 
 _install_quiet_mjx_import()
+
 _LAZY = {"load": "sra.agent", "rollout": "sra.agent", "Agent": "sra.agent", "from_result": "sra.agent"}
 
 
