@@ -15,7 +15,8 @@ def test_reacher_learns_within_a_cpu_budget():
     # this test's compile and run (51 s against 98 s with MJX on the 2-core CPU, 2026-12-24); MJX's own path is
     # pinned by test_golden. Measured then (seed 0, the suite's XLA flags): touches per episode 1.88 over the first
     # 10 updates and 6.7 over the last 40 (thresholds below: 2.8 and 3.9), response time 363 -> 76 decisions; with
-    # MJX's step 2.05 -> 9.2 touches, 339 -> 43 decisions (one learner is chaotic: these differ by seed alone).
+    # MJX's step 2.05 -> 9.2 touches, 339 -> 43 decisions (same seed: one learner is chaotic, so the two steps'
+    # float-rounding differences alone grow into different policies, as two seeds would).
     cfg, h = preset("cpu", total_steps=1_500_000, env_preset="realtime", env_overrides=(("dynamics", "analytic"),))
     res = sweep.run(cfg, sweep.grid(h, seeds=[0]), progress=False)
     touches = res.metrics["touches"][0]
