@@ -150,6 +150,10 @@ SWITCHES = (  # (variant, Config fields): each alone against the default, then a
     ("rollout unroll 4", {"rollout_unroll": 4}),
     ("sgd unroll 4", {"sgd_unroll": 4}),
     ("all", {"critic_one_pass": True, "rollout_unroll": 4, "sgd_unroll": 4}),
+    # Not a same-results switch: float32 matmuls on tensor cores (TF32, products ~1e-3 apart), only to measure what
+    # pinning 'highest' precision costs where the SGD's arithmetic is the floor (1024 learners on a GPU).
+    ("analytic dynamics + tf32 matmuls", {"env_overrides": (("dynamics", "analytic"),),
+                                          "matmul_precision": "tensorfloat32"}),
 )
 
 

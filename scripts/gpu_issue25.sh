@@ -6,7 +6,9 @@
 #   sweep_analytic  the paper-size sweep (`train.py --sweep critical_period`: 40 learners x 6M steps) with the
 #             analytic dynamics, its wall-clock incl. compile (target <= 3 min)   -> $OUT/bench/sweep_analytic/
 #   profile_analytic  a jax.profiler trace of one analytic update (kernels per decision) -> $OUT/profile/
-#   profile_analytic_1024  the same at 1024 learners (what the stage table's 347-ms "rest" is)
+#   profile_analytic_1024  the same at 1024 learners (what the stage table's 347-ms "rest" is; done 2026-12-24)
+#   tf32      1 and 1024 learners of the analytic arm, float32 matmuls pinned against TF32 (what the pin costs where
+#             the SGD's arithmetic is the floor; done 2026-12-24)                -> $OUT/bench/{results.json,md}
 #   profile   a trace of one default update and of bare mjx.step at the same envs (2026-12-21: done at 1, 400)
 #   switches  Config.critic_one_pass / rollout_unroll / sgd_unroll against the default (done at 1 learner)
 #   stages    where an update's time goes: env, policy passes, GAE, SGD (done at 1 learner)
@@ -21,13 +23,14 @@
 source scripts/gpu_bench_lib.sh
 L=${LEARNERS:-1,400}
 PARTS=${PARTS:-analytic sweep_analytic profile_analytic stages profile switches cmdbuf}
-profile() {  # profile [ARGS for scripts/profile_update.py]
-  local cap=$(( $(left) < 200 ? $(left) : 200 )); [ $cap -lt 60 ] && return
+profile() {  # profile LABEL [ARGS for scripts/profile_update.py]: summaries -> $OUT/profile/LABEL.{md,json}
+  local label=$1; shift; local cap=$(( $(left) < 200 ? $(left) : 200 )); [ $cap -lt 60 ] && return
   echo "== $(date +%T) profile $* (cap ${cap}s)" | tee -a $OUT/bench/log.txt
   # The traces stay on the machine (their many files crowd out what comes back); only the summaries return.
   timeout $cap python scripts/profile_update.py --out runs/profile "$@" 2>&1 \
     | grep -v -e "Failed to import warp" -e "Failed to import mujoco_warp" | tail -n 20 | tee -a $OUT/bench/log.txt
-  mkdir -p $OUT/profile; cp runs/profile/summary.md runs/profile/summary.json $OUT/profile/ 2>/dev/null
+  mkdir -p $OUT/profile; cp runs/profile/summary.md $OUT/profile/$label.md 2>/dev/null
+  cp runs/profile/summary.json $OUT/profile/$label.json 2>/dev/null
 }
 sweep() {  # sweep LABEL [ARGS for train.py]: the paper-size critical-period sweep, timed from the process start
   local label=$1; shift; local cap=$(( $(left) < 300 ? $(left) : 300 )); [ $cap -lt 60 ] && return
@@ -44,11 +47,12 @@ for part in $PARTS; do
   case $part in
     analytic) step 240 --only switches --learners $L --switches "default,analytic dynamics,sparse mass matrix" ;;
     sweep_analytic) sweep sweep_analytic --env-set dynamics=analytic ;;
-    profile_analytic) profile --learners 1 --bare 0 --env-set dynamics=analytic ;;
-    profile_analytic_1024) profile --learners 1024 --bare 0 --env-set dynamics=analytic ;;
-    profile) profile --learners $L ;;
+    profile_analytic) profile profile_analytic --learners 1 --bare 0 --env-set dynamics=analytic ;;
+    profile_analytic_1024) profile profile_analytic_1024 --learners 1024 --bare 0 --env-set dynamics=analytic ;;
+    profile) profile profile --learners $L ;;
     switches) step 170 --only switches --learners $L ;;
     stages) step 120 --only stages --learners $L ;;
+    tf32) step 400 --only switches --learners 1,1024 --switches "analytic dynamics,analytic dynamics + tf32 matmuls" ;;
     scale) step 300 --only switches --learners 1,1024 --switches "default,analytic dynamics" ;;
     stages_analytic) step 300 --only stages --learners 1,1024 --switches "analytic dynamics" ;;
     env) step 200 --only env ;;

@@ -7,7 +7,8 @@ of 20 envs x 1024 decisions, 3 epochs x 40 minibatches), compiled and run once, 
 and `--bare` decisions of a bare `mjx.step` loop at the same number of envs (bench.env_throughput.bare_program).
 Writes, under --out: the raw traces (`trace_<what>/`, TensorBoard / Perfetto format) and `summary.json` /
 `summary.md`: per trace process (a GPU stream, the host threads) the events, their summed time, the span, and the
-15 event names of most summed time with counts. On a GPU, "kernels per decision" is the device events of the
+40 event names of most summed time with counts, the busy time (the union of the events' intervals), and the
+device events grouped by how often they ran (once per decision, per minibatch step, other). On a GPU, "kernels per decision" is the device events of the
 update divided by its 1024 decisions plus 120 minibatch steps; the host gap is the span minus the device's busy
 time. Each part's rows are written as soon as it finishes, so a timeout keeps what was done.
 """
@@ -47,8 +48,29 @@ def _trace(out_dir: str, name: str, fn):
     return time.perf_counter() - t0, path
 
 
-def summarise(path: str, top: int = 15):
-    """Per process of the Perfetto trace under `path`: events, summed µs, span µs, the top event names."""
+def _busy_us(evs) -> float:
+    """The union of the events' [ts, ts + dur) intervals in µs (streams overlap, so summed time overstates it)."""
+    busy, end = 0.0, float("-inf")
+    for s, e in sorted((float(e["ts"]), float(e["ts"]) + float(e["dur"])) for e in evs):
+        if s > end:
+            busy, end = busy + e - s, e
+        elif e > end:
+            busy, end = busy + e - end, e
+    return busy
+
+
+def _period(count: int, decisions: int, steps: int) -> str:
+    """Which loop an event name belongs to, from how often it ran: once per decision, per minibatch step, other."""
+    if decisions and count >= decisions and count % decisions == 0:
+        return "per decision"
+    if steps and count >= steps and count % steps == 0:
+        return "per minibatch step"
+    return "other"
+
+
+def summarise(path: str, top: int = 40, decisions: int = 0, steps: int = 0):
+    """Per process of the Perfetto trace under `path`: events, summed µs, busy µs (interval union), span µs, the
+    top event names, and the summed µs and names by `_period` (given the update's decisions and minibatch steps)."""
     files = glob.glob(os.path.join(path, "**", "*.trace.json.gz"), recursive=True)
     if not files:
         return {"error": f"no Perfetto trace under {path} (the raw trace is there for TensorBoard / xprof)"}
@@ -70,8 +92,15 @@ def summarise(path: str, top: int = 15):
             count[e["name"]] += 1
         start = min(float(e["ts"]) for e in evs)
         end = max(float(e["ts"]) + float(e["dur"]) for e in evs)
+        periods = collections.defaultdict(lambda: {"us": 0.0, "names": 0, "events": 0})
+        for n, t in total.items():
+            g = periods[_period(count[n], decisions, steps)]
+            g["us"] += round(t, 1)
+            g["names"] += 1
+            g["events"] += count[n]
         out[names.get(pid, str(pid))] = {
-            "events": len(evs), "summed_us": sum(total.values()), "span_us": end - start,
+            "events": len(evs), "summed_us": sum(total.values()), "busy_us": _busy_us(evs), "span_us": end - start,
+            "periods": dict(periods),
             "top": [{"name": n[:120], "us": round(t, 1), "count": count[n]} for n, t in total.most_common(top)]}
     return out
 
@@ -82,12 +111,19 @@ def _write(out_dir: str, rows):
     lines = [f"# One update, traced ({common.device_info()})", ""]
     for r in rows:
         lines += [f"## {r['what']} (N = {r.get('learners', '-')}, {r['seconds']:.3f} s traced)", "",
-                  "| process | events | summed ms | span ms |", "| --- | --- | --- | --- |"]
+                  "| process | events | summed ms | busy ms | span ms |", "| --- | --- | --- | --- | --- |"]
         procs = r["summary"] if "error" not in r["summary"] else {}
         for name, p in procs.items():
-            lines.append(f"| {name[:60]} | {p['events']} | {p['summed_us'] / 1e3:.1f} | {p['span_us'] / 1e3:.1f} |")
+            lines.append(f"| {name[:60]} | {p['events']} | {p['summed_us'] / 1e3:.1f} | "
+                         f"{p.get('busy_us', 0) / 1e3:.1f} | {p['span_us'] / 1e3:.1f} |")
         if "error" in r["summary"]:
             lines.append(f"| {r['summary']['error']} | | | |")
+        for name, p in procs.items():
+            if "GPU" in name and p.get("periods"):
+                lines += ["", f"| {name[:40]}: events by loop | names | events | summed ms |", "| --- | --- | --- | --- |"]
+                lines += [f"| {k} | {g['names']} | {g['events']} | {g['us'] / 1e3:.1f} |" for k, g in p["periods"].items()]
+                lines += ["", "| GPU event | count | ms |", "| --- | --- | --- |"]
+                lines += [f"| `{t['name'][:80]}` | {t['count']} | {t['us'] / 1e3:.2f} |" for t in p["top"]]
         busiest = max(procs.values(), key=lambda p: p["summed_us"], default=None)
         if busiest:
             lines += ["", "| event (busiest process) | count | ms |", "| --- | --- | --- |"]
@@ -132,7 +168,8 @@ def main(argv=None):
         what = "one update" + "".join(f", {k}={v}" for k, v in overrides)
         rows.append({"what": what, "learners": programs.padded, "seconds": seconds,
                      "decisions": config.rollout_length, "minibatch_steps": config.num_epochs * config.num_minibatches,
-                     "summary": summarise(path)})
+                     "summary": summarise(path, decisions=config.rollout_length,
+                                          steps=config.num_epochs * config.num_minibatches)})
         print(f"update N={programs.padded}: {seconds:.3f}s traced", flush=True)
         _write(args.out, rows)
         if args.bare:
@@ -144,7 +181,7 @@ def main(argv=None):
             jax.block_until_ready(run(state, jax.random.PRNGKey(1)))
             seconds, path = _trace(args.out, f"bare_{batch}", lambda: run(state, jax.random.PRNGKey(2)))
             rows.append({"what": f"bare mjx.step, {batch} envs", "learners": programs.padded, "seconds": seconds,
-                         "decisions": args.bare, "summary": summarise(path)})
+                         "decisions": args.bare, "summary": summarise(path, decisions=args.bare)})
             print(f"bare B={batch}: {seconds:.3f}s traced", flush=True)
             _write(args.out, rows)
 
