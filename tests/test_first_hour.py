@@ -107,6 +107,21 @@ def test_import_sra_is_light_and_mjx_imports_quietly():
     assert r.stdout == "", r.stdout
 
 
+def test_the_study_registry_imports_neither_scipy_stats_nor_pyplot_until_used():
+    """Every train.py process imports the studies of sweeps/ (and through them the analysis); scipy.stats and
+    matplotlib.pyplot (about a second on 2 cores) wait for the first test or figure."""
+    code = ("import sys, sweeps\n"
+            "from sra import study\n"
+            "assert 'critical_period' in study.names()\n"
+            "assert 'scipy.stats' not in sys.modules and 'matplotlib.pyplot' not in sys.modules\n"
+            "from sra.analysis import stats, figures\n"
+            "assert stats.welch([1.0, 2.0, 3.0], [2.0, 3.0, 4.5]).p > 0\n"
+            "assert 'scipy.stats' in sys.modules and 'matplotlib.pyplot' not in sys.modules\n"
+            "assert figures.plt.get_cmap('tab10') is not None and 'matplotlib.pyplot' in sys.modules\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+
+
 def test_save_video_arguments_the_wrong_way_round(tmp_path):
     from sra import render
     video = np.zeros((2, 8, 8, 3), np.uint8)

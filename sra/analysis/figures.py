@@ -12,15 +12,23 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
-# No matplotlib.use(...): headless machines get Agg by default, and notebooks keep their inline backend.
-import matplotlib
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.ticker import FuncFormatter
-from scipy import stats
 
+from ._lazy import LazyModule
 from .io import METRIC_LABELS, Condition, format_beta, format_steps  # noqa: E402
 from .results import Results  # noqa: E402
+
+# Imported on the first figure (sra/analysis/_lazy.py). No matplotlib.use(...): headless machines get Agg by
+# default, and notebooks keep their inline backend.
+matplotlib = LazyModule("matplotlib")
+plt = LazyModule("matplotlib.pyplot")
+stats = LazyModule("scipy.stats")
+ticker = LazyModule("matplotlib.ticker")
+
+
+def _steps_formatter():
+    """Axis ticks in learner steps as the reports write them (400K, 2M)."""
+    return ticker.FuncFormatter(lambda x, _: format_steps(x))
 
 FIGURES = {
     "late": "late_window.png",
@@ -31,7 +39,6 @@ FIGURES = {
     "onset_curve": "onset_curve.png",
 }
 MAX_LEGEND_ONSETS = 10
-STEPS_FORMATTER = FuncFormatter(lambda x, _: format_steps(x))
 LATE_METRICS = ("return", "touches", "response_time", "distance_moved")
 
 
@@ -59,7 +66,7 @@ class _Palette:
                 fig.legend(handles, labels, loc="outside right upper", fontsize="small")
         else:
             mappable = matplotlib.cm.ScalarMappable(norm=self.norm, cmap=self.cmap)
-            bar = fig.colorbar(mappable, ax=list(axes.flat), format=STEPS_FORMATTER)
+            bar = fig.colorbar(mappable, ax=list(axes.flat), format=_steps_formatter())
             bar.set_label("curriculum onset (learner steps)")
 
 
@@ -127,7 +134,7 @@ def _over_training(res: Results, ax, metric: str, beta: float, palette: _Palette
         ax.set_yscale("log")
         ax.set_ylim(bottom=floor)
     _mark_window(res, ax)
-    ax.xaxis.set_major_formatter(STEPS_FORMATTER)
+    ax.xaxis.set_major_formatter(_steps_formatter())
     if title:
         ax.set_title(f"β={format_beta(beta)}", fontsize="medium")
 
@@ -316,7 +323,7 @@ def onset_curve(res: Results, path: Path) -> Path:
     axes[1].set_ylim(-0.03, 1.03)
     axes[2].set_ylabel("SD of learners' late reward")
     axes[2].set_ylim(bottom=0)
-    axes[2].xaxis.set_major_formatter(STEPS_FORMATTER)
+    axes[2].xaxis.set_major_formatter(_steps_formatter())
     axes[2].set_xlabel("curriculum onset (learner steps); dotted: the paper's onsets")
     start, end = format_steps(res.window.start), format_steps(res.window.end)
     return _save(fig, path, f"Late window ({start}–{end}) vs onset; points: learners (hollow: still)", res)

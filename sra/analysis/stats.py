@@ -19,7 +19,10 @@ import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import stats
+
+from ._lazy import LazyModule
+
+stats = LazyModule("scipy.stats")  # imported on the first test (sra/analysis/_lazy.py)
 
 N_SPLITS = 100
 
