@@ -94,32 +94,36 @@ def test_writing_an_mp4_in_a_jax_process_gives_no_fork_warning(tmp_path):
     assert "os.fork()" not in out.stderr, out.stderr
 
 
+def _fresh_python(*lines: str) -> str:
+    """Runs `lines` in a fresh interpreter (what is imported is per process); returns its stdout."""
+    r = subprocess.run([sys.executable, "-c", "\n".join(lines)], cwd=ROOT, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return r.stdout
+
+
 def test_import_sra_is_light_and_mjx_imports_quietly():
     """`import sra` and the analysis load neither jax nor MJX; MJX's first import, whoever makes it (here a user's
     `from mujoco import mjx`, then brax through sra.ppo), prints nothing (no "Failed to import warp" line)."""
-    code = ("import sys, sra, sra.analysis\n"
-            "assert 'mujoco.mjx' not in sys.modules and 'jax' not in sys.modules, sorted(sys.modules)\n"
-            "from mujoco import mjx\n"
-            "import sra.ppo, sra.envs\n"
-            "assert callable(mjx.step)\n")
-    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert r.stdout == "", r.stdout
+    out = _fresh_python("import sys, sra, sra.analysis",
+                        "assert 'mujoco.mjx' not in sys.modules and 'jax' not in sys.modules, sorted(sys.modules)",
+                        "from mujoco import mjx",
+                        "import sra.ppo, sra.envs",
+                        "assert callable(mjx.step)")
+    assert out == "", out
 
 
 def test_the_study_registry_imports_neither_scipy_stats_nor_pyplot_until_used():
     """Every train.py process imports the studies of sweeps/ (and through them the analysis); scipy.stats and
     matplotlib.pyplot (about a second on 2 cores) wait for the first test or figure."""
-    code = ("import sys, sweeps\n"
-            "from sra import study\n"
-            "assert 'critical_period' in study.names()\n"
-            "assert 'scipy.stats' not in sys.modules and 'matplotlib.pyplot' not in sys.modules\n"
-            "from sra.analysis import stats, figures\n"
-            "assert stats.welch([1.0, 2.0, 3.0], [2.0, 3.0, 4.5]).p > 0\n"
-            "assert 'scipy.stats' in sys.modules and 'matplotlib.pyplot' not in sys.modules\n"
-            "assert figures.plt.get_cmap('tab10') is not None and 'matplotlib.pyplot' in sys.modules\n")
-    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr[-2000:]
+    _fresh_python("import sys, sweeps",
+                  "from sra import study",
+                  "assert 'critical_period' in study.names()",
+                  "assert 'scipy.stats' not in sys.modules and 'matplotlib.pyplot' not in sys.modules",
+                  "from sra.analysis import stats, figures",
+                  "assert stats.welch([1.0, 2.0, 3.0], [2.0, 3.0, 4.5]).p > 0",
+                  "assert 'scipy.stats' in sys.modules and 'matplotlib.pyplot' not in sys.modules",
+                  "assert figures.plt.get_cmap('tab10') is not None and 'matplotlib.pyplot' in sys.modules")
 
 
 def test_save_video_arguments_the_wrong_way_round(tmp_path):
