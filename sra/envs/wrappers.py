@@ -171,8 +171,8 @@ class AutoReset(Wrapper):
 
 def wrap_for_training(env: Env, num_envs: int, action_ranges: bool = False, unbatched_one: bool = False) -> Env:
     """The stack the training loop steps: `AutoReset(Batched(EpisodeStats(env), num_envs))`, with
-    `ActionRange` innermost when `action_ranges` (the maturational clock). unbatched_one: one env as
-    `BatchOfOne` (no vmap: faster to trace; sra-play's rollouts)."""
+    `ActionRange` innermost when `action_ranges` (the maturational clock). unbatched_one: where num_envs is 1, that
+    one env as `BatchOfOne` (no vmap: faster to trace; sra-play's rollouts); with more envs it changes nothing."""
     if action_ranges:
         env = ActionRange(env)
     if unbatched_one and int(num_envs) == 1:
