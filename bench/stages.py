@@ -13,6 +13,7 @@ Each stage is its own program, jit(vmap) over N learners as `sra.sweep` runs the
 - `rest`: update - env - policy - gae - sgd (the curricula, the normaliser update, the summaries, the scan's own
   overhead, and whatever the stages cost apart that they do not cost together).
 
+Every stage is traced under `config.matmul_precision`, as the update is (`sra.config.pinned_precision`).
 Times are medians of `repeats` runs after a warm-up (sra's timing discipline, bench.common). The numbers name the
 device; they are for finding where the time goes, so the shares matter more than the absolute values.
 """
@@ -76,7 +77,9 @@ def _stage_programs(config: sra_config.Config):
     def sgd(learner, batch, hyper, key):
         return ppo.update(nets, learner, batch, hyper, jnp.int32(0), key)
 
-    return env_rollout, policy_rollout, gae, sgd
+    # Each stage under the config's float32 matmul precision, as the training program traces itself (a GPU would
+    # otherwise multiply the stages' networks in TF32 and the whole update in float32; before 2026-12-24 it did).
+    return tuple(sra_config.pinned_precision(config, f) for f in (env_rollout, policy_rollout, gae, sgd))
 
 
 def measure(config: sra_config.Config, num_learners: int, repeats: int = 3) -> Dict:

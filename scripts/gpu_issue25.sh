@@ -6,7 +6,7 @@
 #   sweep_analytic  the paper-size sweep (`train.py --sweep critical_period`: 40 learners x 6M steps) with the
 #             analytic dynamics, its wall-clock incl. compile (target <= 3 min)   -> $OUT/bench/sweep_analytic/
 #   profile_analytic  a jax.profiler trace of one analytic update (kernels per decision) -> $OUT/profile/
-#   profile_analytic_1024  the same at 1024 learners (what the stage table's 347-ms "rest" is; done 2026-12-24)
+#   profile_analytic_1024  the same at 1024 learners (the stage table's 347-ms "rest": unpinned stages; done 2026-12-24)
 #   tf32      1 and 1024 learners of the analytic arm, float32 matmuls pinned against TF32 (what the pin costs where
 #             the SGD's arithmetic is the floor; done 2026-12-24)                -> $OUT/bench/{results.json,md}
 #   profile   a trace of one default update and of bare mjx.step at the same envs (2026-12-21: done at 1, 400)

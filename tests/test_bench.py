@@ -3,6 +3,7 @@ expected keys and positive numbers, and the writer makes results.json and result
 of 20 envs and one learner keep it to three CPU compiles (the train row's env-only column reuses the env
 row's program); brax is left out (its CPU compile alone takes about a minute)."""
 
+import dataclasses
 import json
 import math
 import os
@@ -69,3 +70,35 @@ def test_results_files(rows, tmp_path):
     assert "### train (some XLA flags)" in (tmp_path / "results.md").read_text()
     meta = json.loads((tmp_path / "results.json").read_text())["meta"]
     assert meta["note"] == "kept" and len(meta["calls"]) == 6
+
+
+def _dot_precisions(jaxpr):
+    """The `precision` of every dot_general in `jaxpr` and the jaxprs nested in it (scan, cond and jit bodies)."""
+    out = []
+    for eqn in jaxpr.eqns:
+        if eqn.primitive.name == "dot_general":
+            out.append(eqn.params["precision"])
+        for v in eqn.params.values():
+            for sub in v if isinstance(v, (tuple, list)) else (v,):
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    out += _dot_precisions(inner)
+    return out
+
+
+@pytest.mark.parametrize("precision, want", [("highest", "HIGHEST"), ("tensorfloat32", "HIGH")])
+def test_stage_programs_trace_under_the_configs_matmul_precision(precision, want):
+    """`bench --only stages` times each stage at the precision the update runs at: a GPU once multiplied the
+    stages' networks in TF32 and the whole update in float32, and the difference showed up as the update's 'rest'."""
+    import jax
+    import jax.numpy as jnp
+    from bench import stages
+    from sra.config import Hyper
+    from sra.loop import cached_trainer
+    config = dataclasses.replace(train_throughput.bench_config(True), env_overrides=(("dynamics", "analytic"),),
+                                 matmul_precision=precision)
+    _, policy, _, sgd = stages._stage_programs(config)
+    state = jax.eval_shape(cached_trainer(config).init, Hyper.create(), jax.random.PRNGKey(0))
+    obs = jax.ShapeDtypeStruct((config.num_envs, state.env_state.obs.shape[-1]), jnp.float32)
+    found = _dot_precisions(jax.make_jaxpr(policy)(state.learner, obs, jax.random.PRNGKey(1)).jaxpr)
+    assert found and all(p is not None and {q.name for q in p} == {want} for p in found), found
