@@ -6,11 +6,12 @@ For each learner count: the training program of ML-Agents' config (`compile_prog
 of 20 envs x 1024 decisions, 3 epochs x 40 minibatches), compiled and run once, then traced over one more update;
 and `--bare` decisions of a bare `mjx.step` loop at the same number of envs (bench.env_throughput.bare_program).
 Writes, under --out: the raw traces (`trace_<what>/`, TensorBoard / Perfetto format) and `summary.json` /
-`summary.md`: per trace process (a GPU stream, the host threads) the events, their summed time, the span, and the
-40 event names of most summed time with counts, the busy time (the union of the events' intervals), and the
-device events grouped by how often they ran (once per decision, per minibatch step, other). On a GPU, "kernels per decision" is the device events of the
-update divided by its 1024 decisions plus 120 minibatch steps; the host gap is the span minus the device's busy
-time. Each part's rows are written as soon as it finishes, so a timeout keeps what was done.
+`summary.md`: per trace process (a GPU stream, the host threads) the events, their summed time, the busy time
+(the union of the events' intervals), the span, and the 40 event names of most summed time with counts; for the
+GPU also its events grouped by how often they ran (once per decision, per minibatch step, other). On a GPU,
+"kernels per decision" is the device events of the update divided by its 1024 decisions plus 120 minibatch steps;
+the host gap is the span minus the device's busy time. Each part's rows are written as soon as it finishes, so a
+timeout keeps what was done.
 """
 
 from __future__ import annotations
@@ -120,8 +121,10 @@ def _write(out_dir: str, rows):
             lines.append(f"| {r['summary']['error']} | | | |")
         for name, p in procs.items():
             if "GPU" in name and p.get("periods"):
-                lines += ["", f"| {name[:40]}: events by loop | names | events | summed ms |", "| --- | --- | --- | --- |"]
-                lines += [f"| {k} | {g['names']} | {g['events']} | {g['us'] / 1e3:.1f} |" for k, g in p["periods"].items()]
+                lines += ["", f"| {name[:40]}: events by loop | names | events | summed ms |",
+                          "| --- | --- | --- | --- |"]
+                lines += [f"| {k} | {g['names']} | {g['events']} | {g['us'] / 1e3:.1f} |"
+                          for k, g in p["periods"].items()]
                 lines += ["", "| GPU event | count | ms |", "| --- | --- | --- |"]
                 lines += [f"| `{t['name'][:80]}` | {t['count']} | {t['us'] / 1e3:.2f} |" for t in p["top"]]
         busiest = max(procs.values(), key=lambda p: p["summed_us"], default=None)

@@ -97,8 +97,16 @@ def test_stage_programs_trace_under_the_configs_matmul_precision(precision, want
     from sra.loop import cached_trainer
     config = dataclasses.replace(train_throughput.bench_config(True), env_overrides=(("dynamics", "analytic"),),
                                  matmul_precision=precision)
+    from sra import ppo
     _, policy, _, sgd = stages._stage_programs(config)
-    state = jax.eval_shape(cached_trainer(config).init, Hyper.create(), jax.random.PRNGKey(0))
-    obs = jax.ShapeDtypeStruct((config.num_envs, state.env_state.obs.shape[-1]), jnp.float32)
-    found = _dot_precisions(jax.make_jaxpr(policy)(state.learner, obs, jax.random.PRNGKey(1)).jaxpr)
-    assert found and all(p is not None and {q.name for q in p} == {want} for p in found), found
+    hyper, key = Hyper.create(), jax.random.PRNGKey(1)
+    state = jax.eval_shape(cached_trainer(config).init, hyper, key)
+    n, obs_size = config.num_envs, state.env_state.obs.shape[-1]
+    act_size = state.learner.params.actor["params"]["log_std"].shape[-1]
+    f32 = lambda *shape: jax.ShapeDtypeStruct(shape, jnp.float32)  # noqa: E731
+    samples = n * config.rollout_length
+    batch = ppo.Batch(f32(samples, obs_size), f32(samples, act_size), *(f32(samples) for _ in range(4)))
+    for jaxpr in (jax.make_jaxpr(policy)(state.learner, f32(n, obs_size), key),
+                  jax.make_jaxpr(sgd)(state.learner, batch, hyper, key)):
+        found = _dot_precisions(jaxpr.jaxpr)
+        assert found and all(p is not None and {q.name for q in p} == {want} for p in found), found
