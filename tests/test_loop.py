@@ -172,7 +172,7 @@ def test_speed_switches_equal_the_default_program(tiny, pair):
     switch alone moved the parameters by <= 5e-7 after 8 updates; a changed loss or rollout moves them by ~1e-2)."""
     cfg, _ = tiny
     learners, default = pair
-    fast = _run(dataclasses.replace(cfg, rollout_unroll=4, sgd_unroll=2, critic_one_pass=True), learners)
+    fast = _run(dataclasses.replace(cfg, rollout_unroll=2, sgd_unroll=2, critic_one_pass=True), learners)
     for a, b in zip(jax.tree.leaves(fast.state.learner.params), jax.tree.leaves(default.state.learner.params)):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
     for k in ("return", "value_loss", "policy_loss", "approx_kl"):

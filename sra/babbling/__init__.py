@@ -13,7 +13,7 @@ hundreds of seeds in one program.
 
 from sra.babbling.envs import ARM_PRESETS, PlanarArm, arm_lengths, forward_kinematics, joint_positions, make_arm
 from sra.babbling.experiment import (both_errors, check_budget, forward_error, inverse_error, reach_error, run, run_study,
-                                     study_program)
+                                     run_together, study_program)
 from sra.babbling.memory import Memory, k_nearest, memory_add, memory_init, nearest, sq_distances
 from sra.babbling.models import LocalLinear, explore, local_linear, nn_forward, nn_inverse, pinv_step
 from sra.babbling.strategies import (COMPETENCES, STRATEGIES, Proposal, SaggRiacConfig, Strategy, StrategyConfig,
@@ -23,6 +23,6 @@ __all__ = [
     "ARM_PRESETS", "COMPETENCES", "both_errors", "reach_error", "LocalLinear", "Memory", "PlanarArm", "Proposal", "STRATEGIES", "SaggRiacConfig",
     "Strategy", "StrategyConfig", "arm_lengths", "check_budget", "explore", "forward_error", "forward_kinematics",
     "inverse_error", "joint_positions", "k_nearest", "local_linear", "make_arm", "make_strategy", "memory_add",
-    "memory_init", "nearest", "nn_forward", "nn_inverse", "pinv_step", "run", "run_study", "sq_distances",
+    "memory_init", "nearest", "nn_forward", "nn_inverse", "pinv_step", "run", "run_study", "run_together", "sq_distances",
     "study_program",
 ]

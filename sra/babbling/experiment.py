@@ -1,7 +1,8 @@
 """A goal-babbling experiment as one `lax.scan`: every action proposes a command, executes it, learns from the
 outcome and stores the pair; every `eval_every` actions the memory is evaluated on a held-out test set. `run`
-is pure (jit it, vmap it over seeds); `run_study` runs several strategies × many seeds as one jitted program,
-each strategy's seeds vmapped and sharded over the devices.
+is pure (jit it, vmap it over seeds); `run_together` runs several strategies from one key in one scan, their
+memories evaluated together; `run_study` runs several strategies × many seeds as one jitted program (`run_together`
+vmapped over the seeds, sharded over the devices).
 
 Evaluations (`evaluate(memory, key) -> {name: scalar}`):
 - `inverse_error(env, tests)`: explauto's 'inverse' evaluation — for each test outcome, the nearest-neighbour
@@ -126,30 +127,40 @@ def run(env, strategy: Strategy, evaluate: Callable, key, n_actions: int, eval_e
         stats      {name: [E]}    the strategy's and the memory's statistics after each segment
         tree       {bounds [E, N, 2, Ds], is_leaf [E, N]} (record_tree, tree strategies)
     """
+    return run_together(env, {"run": strategy}, evaluate, key, n_actions, eval_every, capacity, record_goals,
+                        record_tree)["run"]
+
+
+def run_together(env, strategies: Dict[str, Strategy], evaluate: Callable, key, n_actions: int, eval_every: int,
+                 capacity: Optional[int] = None, record_goals: bool = True, record_tree: bool = False) -> Dict:
+    """`run` for several strategies from the same key (common random numbers), in one scan: {name: what `run`
+    returns}, each strategy's numbers those of its own `run`. The memories are evaluated together (one
+    evaluation, vmapped over the strategies), so a program of many strategies holds two copies of the evaluator (the
+    first evaluation and the one after each segment) instead of two per strategy."""
     capacity = check_budget(n_actions, eval_every, capacity)
+    if not strategies:
+        raise ValueError("run_together needs at least one strategy")
+    names = list(strategies)
     n_seg = n_actions // eval_every
     k_init, k_eval0, k_run = jax.random.split(key, 3)
-    mem = M.memory_init(capacity, len(env.m_lower), len(env.s_lower_array))
-    state = strategy.init(k_init)
+    mem0 = M.memory_init(capacity, len(env.m_lower), len(env.s_lower_array))
+    carry0 = {n: (mem0, strategies[n].init(k_init)) for n in names}
 
-    def act(carry, key):
-        mem, st = carry
-        k_prop, k_exec = jax.random.split(key)
-        prop = strategy.propose(k_prop, st, mem)
-        s = env.execute(k_exec, prop.m)
-        st = strategy.learn(st, mem, prop, s)
-        mem = M.memory_add(mem, prop.m, s, prop.store)
-        return (mem, st), (prop.goal, prop.aimed)
+    def segment(strategy, carry, key):
+        def act(carry, key):
+            mem, st = carry
+            k_prop, k_exec = jax.random.split(key)
+            prop = strategy.propose(k_prop, st, mem)
+            s = env.execute(k_exec, prop.m)
+            st = strategy.learn(st, mem, prop, s)
+            mem = M.memory_add(mem, prop.m, s, prop.store)
+            return (mem, st), (prop.goal, prop.aimed)
 
-    def segment(carry, key):
-        k_act, k_eval = jax.random.split(key)
-        carry, (goals, aimed) = jax.lax.scan(act, carry, jax.random.split(k_act, eval_every))
+        carry, (goals, aimed) = jax.lax.scan(act, carry, jax.random.split(key, eval_every))
         mem, st = carry
-        ev = evaluate(mem, k_eval)
         inreach = env.reachable(goals) & aimed
         frac = jnp.where(aimed.any(), inreach.sum() / jnp.maximum(aimed.sum(), 1), jnp.nan)
-        stats = {**strategy.stats(st), **M.stats(mem)}
-        out = {**ev, "reach_frac": frac, "stats": stats}
+        out = {"reach_frac": frac, "stats": {**strategy.stats(st), **M.stats(mem)}}
         if record_goals:
             out["goals"], out["aimed"] = goals, aimed
         tree = getattr(st, "tree", None)
@@ -157,20 +168,35 @@ def run(env, strategy: Strategy, evaluate: Callable, key, n_actions: int, eval_e
             out["tree"] = {"bounds": tree.bounds, "is_leaf": tree.is_leaf}
         return carry, out
 
-    ev0 = evaluate(mem, k_eval0)
-    _, seg = jax.lax.scan(segment, (mem, state), jax.random.split(k_run, n_seg))
-    out = {name: jnp.concatenate([v[None], seg[name]]) for name, v in ev0.items()}
-    out.update({
-        "actions": jnp.arange(n_seg + 1) * eval_every,
-        "reach_frac": seg["reach_frac"],
-        "stats": seg["stats"],
-    })
-    if record_goals:
-        out["goals"] = seg["goals"].reshape(n_actions, -1)
-        out["aimed"] = seg["aimed"].reshape(n_actions)
-    if "tree" in seg:
-        out["tree"] = seg["tree"]
-    return out
+    def evaluate_all(carry, key):
+        if len(names) == 1:
+            return {names[0]: evaluate(carry[names[0]][0], key)}
+        mems = jax.tree.map(lambda *m: jnp.stack(m), *(carry[n][0] for n in names))
+        ev = jax.vmap(evaluate, in_axes=(0, None))(mems, key)
+        return {n: jax.tree.map(lambda v, i=i: v[i], ev) for i, n in enumerate(names)}
+
+    def step(carry, key):
+        k_act, k_eval = jax.random.split(key)
+        new, seg = {}, {}
+        for n in names:
+            new[n], seg[n] = segment(strategies[n], carry[n], k_act)
+        return new, (evaluate_all(new, k_eval), seg)
+
+    ev0 = evaluate_all(carry0, k_eval0)
+    _, (ev, seg) = jax.lax.scan(step, carry0, jax.random.split(k_run, n_seg))
+    results = {}
+    for n in names:
+        s = seg[n]
+        out = {k: jnp.concatenate([v[None], ev[n][k]]) for k, v in ev0[n].items()}
+        out.update({"actions": jnp.arange(n_seg + 1) * eval_every, "reach_frac": s["reach_frac"],
+                    "stats": s["stats"]})
+        if record_goals:
+            out["goals"] = s["goals"].reshape(n_actions, -1)
+            out["aimed"] = s["aimed"].reshape(n_actions)
+        if "tree" in s:
+            out["tree"] = s["tree"]
+        results[n] = out
+    return results
 
 
 def _seed_sharding(n: int):
@@ -189,9 +215,8 @@ def study_program(env, names: Sequence[str], evaluate: Callable, n_actions: int,
     strategies = {n: make_strategy(n, env, config) for n in names}
 
     def program(keys):
-        return {n: jax.vmap(lambda k, s=s: run(env, s, evaluate, k, n_actions, eval_every, capacity,
-                                                record_goals, record_tree))(keys)
-                for n, s in strategies.items()}
+        return jax.vmap(lambda k: run_together(env, strategies, evaluate, k, n_actions, eval_every, capacity,
+                                               record_goals, record_tree))(keys)
 
     return jax.jit(program)
 
