@@ -43,6 +43,13 @@ class Programs:
     padded: int
     evaluate: Any = None  # with a goal sampler: evaluate(state, hyper, goals [G, D]) -> {name: [L, G]}
 
+    def place(self, tree):
+        """`tree` (leading learner axis) padded to `padded` learners and laid out over the devices as `sra.sweep.run`
+        lays out its inputs. Call the programs on placed inputs: an input placed otherwise (e.g. not yet on a
+        device) is another signature to `jax.jit`, which compiles the program again for it."""
+        from sra import distributed
+        return distributed.global_tree(jax.device_get(pad(tree, self.padded)), self.sharding)
+
 
 def compile_programs(config: Config, num_learners: int, sharded: bool = True) -> Programs:
     """The jitted programs for `num_learners` (padded to a multiple of the device count). Cached, so runs

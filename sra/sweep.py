@@ -88,8 +88,7 @@ def run(config: Config, learners: Learners, run_dir: Optional[str] = None, *, re
         summary_freq = default_summary_freq(config)
     programs = compile_programs(config, learners.size, sharded)
     # Every process builds the same table and places its own devices' shards (sra.distributed).
-    hyper = distributed.global_tree(pad(learners.hyper, programs.padded), programs.sharding)
-    keys = distributed.global_array(jax.device_get(pad(learners.keys(), programs.padded)), programs.sharding)
+    hyper, keys = programs.place(learners.hyper), programs.place(learners.keys())
     main = distributed.is_main()  # process 0 alone writes the run directory's files and shows progress
 
     saver = None

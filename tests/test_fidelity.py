@@ -2,6 +2,7 @@
 env fields, calibration of each preset against FIDELITY.md, and old run directories."""
 
 import dataclasses
+import functools
 import json
 import os
 
@@ -20,14 +21,22 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 # --------------------------------------------------------------------------------------------- carry-over
+@functools.lru_cache(maxsize=1)
+def _carry_over_stack():
+    env = envs.make("sequential_reacher", "paper", episode_length=10, isi=400, touch_radius=1e-3)
+    w = wrap_for_training(env, 2)
+    return env, jax.jit(w.reset), jax.jit(w.step)
+
+
 def _stepped_to_episode_end(carry: bool):
     """Two envs, 10-decision episodes, no touches (tiny radius); env 0 is put 7 decisions into an ISI of 100 at
-    the episode's last decision, env 1 is not in an ISI. Returns (the state before, after that decision)."""
-    env = envs.make("sequential_reacher", "paper", episode_length=10, isi=400, touch_radius=1e-3,
-                    isi_carry_over=carry)
-    w = wrap_for_training(env, 2)
-    s = jax.jit(w.reset)(jax.random.split(jax.random.PRNGKey(3), 2))
-    step = jax.jit(w.step)
+    the episode's last decision, env 1 is not in an ISI. Returns (the state before, after that decision). The
+    carry-over is set as a learner's traced env field (`with_params`, as the loop installs `Hyper.env`), so both
+    settings step one compiled program; test_a_learner_with_traced_env_fields_equals_the_static_program holds
+    traced fields to the static config."""
+    env, reset, step = _carry_over_stack()
+    s = reset(jax.random.split(jax.random.PRNGKey(3), 2))
+    s = jax.vmap(env.with_params, in_axes=(0, None))(s, {"isi_carry_over": float(carry)})
     for _ in range(9):
         s = step(s, jnp.full((2, 4), 0.7))
     s = s.replace(info=dict(s.info, isi_left=jnp.asarray([7, 0], jnp.int32)))

@@ -39,7 +39,7 @@ def test_point_mass_learner_reaches_its_held_out_goals():
     # them after 102K steps and all of them from 205K on; the untrained policy touches few.
     from sra.analysis import goals as GA
     from sra.loop import cached_trainer
-    from sra.programs import compile_programs, pad
+    from sra.programs import compile_programs
 
     cfg, h = preset("brax", env="point_mass", goals="reachable", total_steps=204_800, updates_per_chunk=10)
     h = h.replace(penalty=np.float32(0.0), onset=np.float32(0.0))  # no movement-penalty curriculum here
@@ -47,8 +47,8 @@ def test_point_mass_learner_reaches_its_held_out_goals():
     goals = cached_trainer(cfg).env.held_out_goals(64)
     hook = GA.evaluation_hook(cfg, learners, None, goals)
     programs = compile_programs(cfg, learners.size)
-    hyper = pad(learners.hyper, programs.padded)
-    untrained = hook(0, programs.init(hyper, pad(learners.keys(), programs.padded)), hyper)["eval_success"][0]
+    hyper = programs.place(learners.hyper)  # as sweep.run places them, so the run below compiles nothing again
+    untrained = hook(0, programs.init(hyper, programs.place(learners.keys())), hyper)["eval_success"][0]
     res = sweep.run(cfg, learners, None, progress=False, on_chunk=hook)
     success = res.metrics["eval_success"][0]
     trained = success[np.isfinite(success)][-1]

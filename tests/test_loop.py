@@ -7,8 +7,6 @@ test_fidelity and test_learning; tests/test_hinge_chain.py holds the two to each
 import dataclasses
 import json
 import os
-import subprocess
-import sys
 
 import jax
 import jax.numpy as jnp
@@ -21,7 +19,6 @@ from sra.config import Config, Hyper, preset
 from sra.loop import cached_trainer, metric_names
 from cli_helpers import train_main
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ANALYTIC = (("dynamics", "analytic"),)
 
 
@@ -208,8 +205,9 @@ def test_runs_differing_only_in_budget_share_their_programs(tiny):
 def test_reset_schedule_out_of_phase_is_caught(short_episodes):
     cfg, learners = short_episodes
     programs = sweep.compile_programs(dataclasses.replace(cfg, values_after_rollout=True), learners.size)  # cached
-    state = programs.init(learners.hyper, learners.keys())
-    _, metrics = programs.chunk(state, learners.hyper, 2, jnp.int32(1))  # the state is at update 0
+    hyper = programs.place(learners.hyper)  # placed as sweep.run places them: the same compiled programs
+    state = programs.init(hyper, programs.place(learners.keys()))
+    _, metrics = programs.chunk(state, hyper, 2, jnp.int32(1))  # the state is at update 0
     misses = np.asarray(metrics["reset_misses"])
     assert misses.sum() > 0
     with pytest.raises(sweep.TrainingError, match="off the fixed-length reset schedule.*scheduled_resets=False"):
@@ -256,11 +254,6 @@ def test_config_json_roundtrip():
 
 
 # ---------------------------------------------------------------------------------------------- CLI
-def _cli(*args, timeout=600):
-    return subprocess.run([sys.executable, os.path.join(ROOT, "train.py"), *args], capture_output=True,
-                          text=True, timeout=timeout, cwd=ROOT)
-
-
 @pytest.mark.parametrize("args,message", [
     (("--preset", "fastest"), "unknown preset 'fastest'"),
     (("--preset", "tiny", "--minibatch-size", "100"), "not divisible by minibatch_size 100"),
@@ -286,16 +279,16 @@ def test_onset_parsing():
             parse_float_list(bad, "--onsets")
 
 
-def test_train_py_end_to_end(tmp_path):
+def test_train_py_end_to_end(tmp_path, capsys):
+    """train.py's main in this process (test_cli_use starts it as a process): a 2-seed tiny run (the `pair`
+    fixture's programs, so nothing compiles again), then a resume of the finished run."""
     out = tmp_path / "run"
-    r = _cli("--preset", "tiny", "--steps", "512", "--seeds", "2", "--out", str(out), "--no-progress",
-             "--env-set", "dynamics=analytic")
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert f"results in {out}" in r.stdout
+    assert train_main("--preset", "tiny", "--steps", "512", "--seeds", "2", "--out", str(out), "--no-progress",
+                      "--env-set", "dynamics=analytic") == 0
+    assert f"results in {out}" in capsys.readouterr().out
     spec = json.load(open(out / "config.json"))
     assert spec["steps"] == 512 and len(spec["learners"]["seed"]) == 2
-    r = _cli("--resume", str(out), "--no-progress")
-    assert r.returncode == 0, r.stderr[-2000:]
+    assert train_main("--resume", str(out), "--no-progress") == 0
 
 
 def test_cli_seeds_1_with_a_sweep_means_one_seed(monkeypatch, tmp_path):
