@@ -231,6 +231,8 @@ def test_the_base_keeps_the_contract_of_a_task_only_env():
         for t in (1, 2, 3):
             s = step(s, jnp.ones(1))
             assert int(s.info["t"]) == t and float(s.done) == float(s.info["truncation"]) == float(t == 3)
+        # The eager reset's state is laid out as the step's own output: one signature, one compile.
+        assert step._cache_size() == 1
         # A task that ends the episode itself: done, but no truncation (a termination: nothing to bootstrap).
         ended = env.step_task
         env.step_task = lambda state, action: ended(state, action).replace(done=jnp.float32(1.0))

@@ -217,7 +217,9 @@ class MjxTask(Env):
         """`reset_task(key)`, then what the loop and the wrappers read and the task left out: `info['rng']` (a key
         of its own, split from `rng`), the episode clock `info['t']` = 0, `info['truncation']` = 0, the declared
         loop inputs' defaults under `info['loop']` (the task's own values kept) and zero `step_metrics` (the
-        task's own kept)."""
+        task's own kept). Called outside a trace (an eager reset), every leaf of the state is committed to the
+        key's device: the physics' arrays already are and the clock's and metrics' constants would not be, so a
+        jitted step would see another signature after its first call and compile again."""
         rng, key = jax.random.split(rng)
         state = self.reset_task(key)
         info = dict(state.info)
@@ -226,7 +228,10 @@ class MjxTask(Env):
         info.setdefault("truncation", jnp.float32(0.0))
         info[LOOP] = {**self.loop_inputs(), **dict(info.get(LOOP, {}))}
         metrics = {"nonfinite": jnp.float32(0.0), **self.zero_metrics(), **dict(state.metrics)}
-        return state.replace(info=info, metrics=metrics)
+        state = state.replace(info=info, metrics=metrics)
+        if isinstance(rng, jax.core.Tracer):
+            return state
+        return jax.device_put(state, next(iter(rng.devices())))
 
     def step(self, state: State, action: jax.Array) -> State:
         """`step_task(state, action)` (its `done` says only whether the task ended the episode: a termination),
