@@ -2,7 +2,6 @@
 env fields, calibration of each preset against FIDELITY.md, and old run directories."""
 
 import dataclasses
-import functools
 import json
 import os
 
@@ -21,20 +20,20 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 # --------------------------------------------------------------------------------------------- carry-over
-@functools.lru_cache(maxsize=1)
-def _carry_over_stack():
+@pytest.fixture(scope="module")
+def carry_over_stack():
     env = envs.make("sequential_reacher", "paper", episode_length=10, isi=400, touch_radius=1e-3)
     w = wrap_for_training(env, 2)
     return env, jax.jit(w.reset), jax.jit(w.step)
 
 
-def _stepped_to_episode_end(carry: bool):
+def _stepped_to_episode_end(stack, carry: bool):
     """Two envs, 10-decision episodes, no touches (tiny radius); env 0 is put 7 decisions into an ISI of 100 at
     the episode's last decision, env 1 is not in an ISI. Returns (the state before, after that decision). The
     carry-over is set as a learner's traced env field (`with_params`, as the loop installs `Hyper.env`), so both
     settings step one compiled program; test_a_learner_with_traced_env_fields_equals_the_static_program holds
     traced fields to the static config."""
-    env, reset, step = _carry_over_stack()
+    env, reset, step = stack
     s = reset(jax.random.split(jax.random.PRNGKey(3), 2))
     s = jax.vmap(env.with_params, in_axes=(0, None))(s, {"isi_carry_over": float(carry)})
     for _ in range(9):
@@ -44,8 +43,8 @@ def _stepped_to_episode_end(carry: bool):
 
 
 @pytest.mark.parametrize("carry", [True, False])
-def test_isi_carries_over_the_reset_and_only_the_arm_resets(carry):
-    env, before, after = _stepped_to_episode_end(carry)
+def test_isi_carries_over_the_reset_and_only_the_arm_resets(carry_over_stack, carry):
+    env, before, after = _stepped_to_episode_end(carry_over_stack, carry)
     assert np.all(np.asarray(after.done) == 1.0)  # the time limit ended both episodes
     # The arm is reset (hanging at rest), the clock restarts, in both envs.
     np.testing.assert_allclose(np.asarray(after.pipeline_state.qpos), 0.0, atol=1e-6)

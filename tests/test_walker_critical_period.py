@@ -39,7 +39,9 @@ def _stepper(env):
         e.mjx_model = env.mjx_model if model is None else model
         return e.step(state, action)
     jitted = jax.jit(lambda model, state, action: step(state, action, model))
-    device = jax.local_devices()[0]  # committed inputs: an eager reset's uncommitted leaves would compile it again
+    # Committed inputs: a hand-made state (`_made_state`) mixes committed leaves with new uncommitted ones, another
+    # signature to the jitted step than its own output, which would compile it again.
+    device = jax.local_devices()[0]
 
     def call(state, action, model=None):
         return jitted(*jax.device_put((env.mjx_model if model is None else model, state, action), device))
