@@ -16,6 +16,13 @@ again, while the training-heavy tests run as fast (level 0 made them much slower
 golden runs stay within their tolerances); programs users compile keep XLA's defaults. `XLA_FLAGS` naming either
 setting wins; subprocesses inherit both. The flags are probed once in a subprocess first (an XLA that no longer knows
 a flag aborts the process) and one it does not know is left out.
+
+A module marked `pytestmark = pytest.mark.quick_compile` compiles with most of XLA's optimisations off
+(`jax_disable_most_optimizations`: LLVM -O0 without its expensive passes), it and the subprocesses it starts: for the
+modules whose many programs each run for a moment (env steps, hand-made states, a few tiny updates), compiling is
+nearly all of their time and -O0 cuts it by a third to a half; the training-heavy modules stay at level 1, where
+-O0's slower code would cost more than it saves. Only float rounding can change (a module compares its programs with
+each other, compiled alike, or with references within tolerances).
 """
 
 import gc
@@ -71,6 +78,37 @@ def _drop_compiled_programs():
     loop.cached_trainer.cache_clear()
     jax.clear_caches()
     gc.collect()
+
+
+QUICK_COMPILE = "quick_compile"
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", f"{QUICK_COMPILE}: compile this module's programs with most XLA optimisations "
+                            "off (conftest.py says when)")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _quick_compile(request):
+    """In a module marked quick_compile: `jax_disable_most_optimizations` on for its programs and, through the
+    environment, for the processes it starts; restored after the module (whose programs `_drop_compiled_programs`
+    then forgets, so none compiled this way is reused by another module)."""
+    if request.node.get_closest_marker(QUICK_COMPILE) is None:
+        yield
+        return
+    import jax
+    name = "JAX_DISABLE_MOST_OPTIMIZATIONS"
+    before_flag, before_env = jax.config.read("jax_disable_most_optimizations"), os.environ.get(name)
+    jax.config.update("jax_disable_most_optimizations", True)
+    os.environ[name] = "1"
+    try:
+        yield
+    finally:
+        jax.config.update("jax_disable_most_optimizations", before_flag)
+        if before_env is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = before_env
 
 
 @pytest.fixture(scope="session")

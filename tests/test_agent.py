@@ -19,6 +19,8 @@ from sra.config import preset
 from sra.envs.goal_reacher import held_out_goals
 from sra.loop import cached_trainer
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 

@@ -14,6 +14,8 @@ from sra import goals as G
 from sra.goals import alpgmm as A
 from sra.goals.samplers import _baseline_stats
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 LOWER, UPPER = np.zeros(2), np.ones(2)
 CFG = A.AlpGmmConfig(n_components=3, em_iterations=5, window=16, history=12, bootstrap=4)
 N = 10  # batch size of every update below

@@ -10,6 +10,8 @@ import pytest
 from sra import babbling as B
 from sra.babbling import memory as M
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 N_ACTIONS, EVAL_EVERY, SEEDS = 60, 20, (0, 1)
 
 

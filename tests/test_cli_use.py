@@ -15,6 +15,8 @@ import pytest
 
 from cli_helpers import train_main
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY = ("--preset", "tiny", "--env-set", "episode_length=16", "--env-set", "dynamics=analytic", "--no-progress")
 

@@ -10,6 +10,8 @@ import time
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ARGS = ["--env", "point_mass", "--preset", "tiny", "--seeds", "2", "--grid", "entropy_coef=0,5e-3",
         "--steps", "2048", "--updates-per-chunk", "4", "--checkpoint-every", "512", "--no-progress"]

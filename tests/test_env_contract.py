@@ -19,6 +19,8 @@ from sra import agent, envs, render
 from sra.envs.base import LOOP, EpisodeStat, MjxTask, episode_stats_of, loop_inputs_of
 from sra.envs.wrappers import wrap_for_training
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 PENDULUM_XML = """
 <mujoco>
   <option timestep="0.02"/>

@@ -13,6 +13,8 @@ import sra.envs as envs
 from sra.envs.base import LOOP, episode_stats_of
 from sra.envs.wrappers import wrap_for_training
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 
 @pytest.fixture(scope="module")
 def env():

@@ -19,6 +19,8 @@ from sra.envs.goal_reacher import held_out_goals
 from sra.envs.wrappers import wrap_for_training
 from cli_helpers import train_main
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EPISODE = 3
 B = 4

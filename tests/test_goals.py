@@ -11,6 +11,8 @@ import pytest
 
 from sra import goals as G
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 LOWER, UPPER = np.zeros(2), np.ones(2)  # dyadic box and 7 candidates (j/8): split values are exact in float32
 BATCH = 16
 ROUNDS = 30

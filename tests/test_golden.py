@@ -25,6 +25,8 @@ import pytest
 
 from golden.make_golden import CASES, run_case  # tests/golden (pytest puts tests/ on sys.path)
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 GOLDEN = os.path.join(os.path.dirname(os.path.abspath(__file__)), "golden", "first_updates.npz")
 RENAMED = {"range_shoulder": "range_proximal", "range_elbow": "range_distal", "entropy_coef": "entropy_coef_now"}
 CHANGED = {"isi_distance_to_optimal"}

@@ -11,6 +11,8 @@ from sra import envs
 from sra.envs.hinge_chain import HingeChain, cholesky_solve
 from sra.envs.reacher import ReacherConfig, load_model
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 
 @pytest.fixture(scope="module")
 def arm():

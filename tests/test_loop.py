@@ -307,3 +307,10 @@ def test_cli_seeds_1_with_a_sweep_means_one_seed(monkeypatch, tmp_path):
         with pytest.raises(Stop):
             train_main("--sweep", "critical_period", "--preset", "tiny", "--out", str(tmp_path / str(want)), *seeds)
     assert sizes == [8, 40]
+
+
+def test_a_module_with_bitwise_claims_compiles_with_the_suites_optimisations():
+    """Its equalities (vmapped = separate, chunked = whole budget, each switch = the default) are claims about
+    optimised code: XLA with most optimisations off (the quick_compile modules, conftest.py) breaks some of them."""
+    assert not jax.config.read("jax_disable_most_optimizations")
+    assert os.environ.get("JAX_DISABLE_MOST_OPTIMIZATIONS") in (None, "", "0")

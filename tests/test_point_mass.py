@@ -17,6 +17,8 @@ from sra.config import preset
 from sra.envs.base import ATTEMPT_METRICS, LOOP, GoalTask, episode_stats_of
 from sra.loop import cached_trainer
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 
 @pytest.fixture(scope="module")
 def env():

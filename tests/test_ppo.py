@@ -1,5 +1,7 @@
 """PPO pieces: GAE against a plain loop, and probe envs that prove the whole learner correct."""
 
+import os
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -10,6 +12,8 @@ from sra.config import preset
 from sra.loop import make_train
 
 import probe_envs  # noqa: F401  (registers the probe envs)
+
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
 
 
 def gae_reference(rewards, values, next_values, dones, terminations, gamma, lam):
@@ -138,3 +142,8 @@ def test_probe_time_limit_bootstraps():
     tr, state = _train_probe("probe_timelimit", steps=12000, gamma=0.5)
     # 1 / (1 - 0.5) = 2 with bootstrapping through the time limit; 1 if it were treated as terminal.
     assert _values(tr, state, [[1.0, 0.0]])[0] == pytest.approx(2.0, abs=0.15)
+
+
+def test_a_quick_compile_module_compiles_with_optimisations_off_and_its_subprocesses_too():
+    assert jax.config.read("jax_disable_most_optimizations")  # conftest.py's quick_compile marker took effect
+    assert os.environ.get("JAX_DISABLE_MOST_OPTIMIZATIONS") == "1"

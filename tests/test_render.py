@@ -19,6 +19,8 @@ from sra import agent, envs, ppo, render
 from sra.config import preset
 from sra.loop import cached_trainer
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 W, H = 160, 120
 ISI_DECISIONS = 2
 EPISODE = 10

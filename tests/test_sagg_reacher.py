@@ -12,6 +12,8 @@ import pytest
 from sweeps import sagg_reacher
 from cli_helpers import train_main
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):

@@ -16,6 +16,8 @@ from sra.loop import cached_trainer
 from sra import study
 from sweeps import sagg_walker
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 SEEDS = (0, 1)
 NAMES = ["SAGG-RIAC", "uniform", "fixed targets", "McSAGG"]
 FIGURES = ("fig_reachable.png", "fig_eval_error.png", "fig_mcsagg.png", "fig_regions.png", "fig_maps.png")

@@ -17,6 +17,8 @@ from sra.config import preset
 from sra.envs.walker import heading, wrap_angle
 from cli_helpers import train_main
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 B = 4
 EPISODE = 20
 # Primitives found by hill-climbing the outcome (rounded to one decimal): a forward gait (d ≈ +0.85 m) and a
