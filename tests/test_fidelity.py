@@ -18,6 +18,8 @@ from sra.curricula import penalty_coefficients
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 
 # --------------------------------------------------------------------------------------------- carry-over
 @pytest.fixture(scope="module")
@@ -166,13 +168,14 @@ def test_conditions_with_env_fields_validate():
 # unity/scripted's 8 episodes give penalty 0.430 (return 3.550) on some machines and 0.402 (3.596) on others with the
 # same code and packages (0.430 under mujoco 4.1.0 and on 2026-12-21's AMD EPYC with avx512 under 4.2.0; 0.402 on
 # 2026-12-20's machine and in CI under 4.2.0; 0.443 (3.565) under the suite's XLA flags since 2026-12-24, see
-# conftest.py): the scripted controller's trajectory in one episode diverges from float-level differences of the
-# compiled program (touches 4.5 in every case). It must match one of them.
+# conftest.py; 0.416 (3.556) with XLA's optimisations off, as this module compiles since its quick_compile marker): the
+# scripted controller's trajectory in one episode diverges from float-level differences of the compiled program
+# (touches 4.5 in every case). It must match one of them.
 CALIBRATION = {
     ("paper", "random"): (-0.927, 0.375, 1.198),
     ("paper", "scripted"): (0.641, 1.0, 0.282),
     ("unity", "random"): (-0.792, 0.5625, 1.198),
-    ("unity", "scripted"): ((3.596, 4.5, 0.402), (3.550, 4.5, 0.430), (3.565, 4.5, 0.443)),
+    ("unity", "scripted"): ((3.596, 4.5, 0.402), (3.550, 4.5, 0.430), (3.565, 4.5, 0.443), (3.556, 4.5, 0.416)),
     ("realtime", "random"): (0.227, 0.719, 0.299),
     ("realtime", "scripted"): (10.16, 11.625, 0.204),
 }
