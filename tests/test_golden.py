@@ -3,7 +3,8 @@ task-agnostic redesign (tests/golden/make_golden.py wrote them with the code of 
 session-start code bit for bit). Same keys -> same numbers; renamed metrics are compared under their new names.
 
 On the machine that recorded them the numbers are identical; the tolerance only absorbs XLA:CPU code generation
-on other processors and dependency versions. Two cases amplify those differences: the walker through its foot
+on other processors and dependency versions, and the suite's cheaper compiles (this module is quick_compile, -O0:
+conftest.py). Two cases amplify those differences: the walker through its foot
 contacts, and goal_reacher_mat through the discrete choices of its curriculum (the maturational clock, the sampler
 switch; which of them was not isolated). With the same code (the commit that last passed CI and today's give
 identical numbers under the same versions), new dependency versions moved them: jax 0.10.2 with mujoco-mjx 4.1.0
