@@ -97,18 +97,14 @@ def _quick_compile(request):
         yield
         return
     import jax
-    name = "JAX_DISABLE_MOST_OPTIMIZATIONS"
-    before_flag, before_env = jax.config.read("jax_disable_most_optimizations"), os.environ.get(name)
-    jax.config.update("jax_disable_most_optimizations", True)
-    os.environ[name] = "1"
-    try:
-        yield
-    finally:
-        jax.config.update("jax_disable_most_optimizations", before_flag)
-        if before_env is None:
-            os.environ.pop(name, None)
-        else:
-            os.environ[name] = before_env
+    before = jax.config.read("jax_disable_most_optimizations")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
+        jax.config.update("jax_disable_most_optimizations", True)
+        try:
+            yield
+        finally:
+            jax.config.update("jax_disable_most_optimizations", before)
 
 
 @pytest.fixture(scope="session")
