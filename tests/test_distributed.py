@@ -35,20 +35,25 @@ def _metrics(run_dir):
         return {k: d[k] for k in d.files}
 
 
-@pytest.fixture(scope="module")
-def single(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp("dist") / "single")
-    r = subprocess.run([sys.executable, "train.py", *ARGS, "--out", out], cwd=ROOT, capture_output=True, text=True,
-                       env=_env(XLA_FLAGS="--xla_force_host_platform_device_count=4"), timeout=420)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
-    return out, _metrics(out)
+def _one_process_runs(*argvs, devices=4, timeout=420):
+    """`train.py`'s main called once per argv, in turn, in one process with `devices` CPU devices: the later runs
+    reuse the programs the first compiled (those of the same config and learner count)."""
+    code = ("import sys; sys.path.insert(0, 'tests'); from cli_helpers import train_main\n"
+            f"for argv in {[list(a) for a in argvs]!r}:\n"
+            "    rc = train_main(*argv)\n"
+            "    if rc:\n"
+            "        sys.exit(rc)\n")
+    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=timeout,
+                          env=_env(XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}"))
 
 
 @pytest.fixture(scope="module")
-def interrupted(tmp_path_factory):
-    """Two processes stopped after 8 of 16 updates (checkpointed on both), resumed by two processes to update 12,
-    then by one process with 4 devices to the end; in between, a resume on 3 devices is refused."""
-    out = str(tmp_path_factory.mktemp("dist") / "two")
+def runs(tmp_path_factory):
+    """Two processes stopped after 8 of 16 updates (checkpointed on both), resumed by two processes to update 12;
+    a resume on 3 devices is refused; then one process with 4 devices trains the reference run from scratch and
+    resumes the two processes' run to the end."""
+    base = tmp_path_factory.mktemp("dist")
+    single, out = str(base / "single"), str(base / "two")
     first = _launch(*ARGS, "--out", out, "--stop-after", "8")
     assert first.returncode == 0, first.stdout[-3000:]
     partial = _metrics(out)
@@ -56,17 +61,14 @@ def interrupted(tmp_path_factory):
     assert second.returncode == 0, second.stdout[-3000:]
     three = subprocess.run([sys.executable, "train.py", "--resume", out], cwd=ROOT, capture_output=True, text=True,
                            env=_env(XLA_FLAGS="--xla_force_host_platform_device_count=3"), timeout=300)
-    last = subprocess.run([sys.executable, "train.py", "--resume", out, "--no-progress"], cwd=ROOT,
-                          capture_output=True, text=True, timeout=420,
-                          env=_env(XLA_FLAGS="--xla_force_host_platform_device_count=4"))
+    last = _one_process_runs([*ARGS, "--out", single], ["--resume", out, "--no-progress"])
     assert last.returncode == 0, last.stdout[-2000:] + last.stderr[-2000:]
-    return out, partial, _metrics(out), first.stdout + second.stdout, three
+    return _metrics(single), (out, partial, _metrics(out), first.stdout + second.stdout, three)
 
 
-def test_two_processes_equal_one_process_and_resume_to_the_same_result(single, interrupted):
+def test_two_processes_equal_one_process_and_resume_to_the_same_result(runs):
     """Also across process counts: 2 processes -> 2 -> 1 process, with the same 4 devices in all."""
-    _, ref = single
-    out, partial, final, log, _ = interrupted
+    ref, (out, partial, final, log, _) = runs
     assert "on 4 CPU device(s)" in log  # the global mesh spans both processes' devices
     assert partial["return"].shape == (4, 8) and ref["return"].shape == (4, 16)
     assert set(final) == set(ref)
@@ -81,8 +83,8 @@ def test_two_processes_equal_one_process_and_resume_to_the_same_result(single, i
     assert "[p1] done:" not in log  # process 1 prints nothing but errors
 
 
-def test_resume_on_another_padded_size_is_refused_with_the_counts_that_fit(interrupted):
-    three = interrupted[-1]
+def test_resume_on_another_padded_size_is_refused_with_the_counts_that_fit(runs):
+    three = runs[1][-1]
     assert three.returncode == 2 and "Traceback" not in three.stderr, three.stderr[-2000:]
     assert "holds 4 learner slots" in three.stderr and "need 6" in three.stderr and "1, 2, 4" in three.stderr
 
