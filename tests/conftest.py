@@ -107,6 +107,27 @@ def _quick_compile(request):
             jax.config.update("jax_disable_most_optimizations", before)
 
 
+SECONDS = {
+    "test_distributed": 125, "test_env_contract": 126, "test_walker": 114, "test_golden": 111, "test_notebooks": 97,
+    "test_envs": 96, "test_loop": 94, "test_cli_use": 94, "test_fidelity": 86, "test_learning": 83,
+    "test_walker_critical_period": 82, "test_plasticity": 72, "test_agent": 69, "test_sagg_walker": 67,
+    "test_babbling": 59, "test_render": 58, "test_goal_reacher": 50, "test_analysis": 44, "test_first_hour": 38,
+    "test_point_mass": 36, "test_bench": 31, "test_sagg_reacher": 25, "test_goals": 24, "test_alpgmm": 22,
+    "test_ppo": 19, "test_hinge_chain": 18, "test_analysis_stats": 3, "test_core_names": 1, "test_docs": 1,
+    "test_merge": 1,
+}
+"""Each test file's seconds in a full run on the 2-core CPU (summed `--durations=0`, 2026-12-24): the order the
+workers take files in. xdist hands whole files (`--dist loadfile`) to whichever worker is nearly idle, in
+collection order, so the longest go first and the short ones even out the two workers' end times (its default order,
+by number of tests, ran files of a few long tests such as test_learning last). A file not listed goes first (its
+cost unknown); a stale number only costs balance."""
+
+
+def pytest_collection_modifyitems(session, config, items):
+    unknown = max(SECONDS.values()) + 1
+    items.sort(key=lambda item: -SECONDS.get(item.path.stem, unknown))  # stable: a file's own order is kept
+
+
 @pytest.fixture(scope="session")
 def gl():
     """The headless OpenGL backend sra.render uses; skips (or, with SRA_REQUIRE_GL=1 as in CI, fails) when no
