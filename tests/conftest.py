@@ -108,19 +108,19 @@ def _quick_compile(request):
 
 
 SECONDS = {
-    "test_distributed": 125, "test_env_contract": 126, "test_walker": 114, "test_golden": 111, "test_notebooks": 97,
-    "test_envs": 96, "test_loop": 94, "test_cli_use": 94, "test_fidelity": 86, "test_learning": 83,
-    "test_walker_critical_period": 82, "test_plasticity": 72, "test_agent": 69, "test_sagg_walker": 67,
-    "test_babbling": 59, "test_render": 58, "test_goal_reacher": 50, "test_analysis": 44, "test_first_hour": 38,
-    "test_point_mass": 36, "test_bench": 31, "test_sagg_reacher": 25, "test_goals": 24, "test_alpgmm": 22,
-    "test_ppo": 19, "test_hinge_chain": 18, "test_analysis_stats": 3, "test_core_names": 1, "test_docs": 1,
+    "test_env_contract": 123, "test_walker": 109, "test_distributed": 109, "test_golden": 109, "test_cli_use": 98,
+    "test_notebooks": 96, "test_loop": 94, "test_envs": 90, "test_learning": 87, "test_fidelity": 78,
+    "test_sagg_walker": 70, "test_agent": 67, "test_plasticity": 63, "test_walker_critical_period": 61,
+    "test_render": 49, "test_goal_reacher": 48, "test_babbling": 48, "test_point_mass": 42, "test_analysis": 36,
+    "test_first_hour": 32, "test_bench": 31, "test_sagg_reacher": 30, "test_alpgmm": 23, "test_goals": 19,
+    "test_hinge_chain": 18, "test_ppo": 17, "test_analysis_stats": 3, "test_core_names": 1, "test_docs": 1,
     "test_merge": 1,
 }
-"""Each test file's seconds in a full run on the 2-core CPU (summed `--durations=0`, 2026-12-24): the order the
-workers take files in. xdist hands whole files (`--dist loadfile`) to whichever worker is nearly idle, in
-collection order, so the longest go first and the short ones even out the two workers' end times (its default order,
-by number of tests, ran files of a few long tests such as test_learning last). A file not listed goes first (its
-cost unknown); a stale number only costs balance."""
+"""Each test file's seconds in a full run on the 2-core CPU (summed `--durations=0` at 08b4e9a, 2026-12-24): the
+order the workers take files in. xdist hands whole files (`--dist loadfile`) to whichever worker is nearly idle, in
+collection order, so the longest go first and the short ones even out the two workers' end times (its default
+order, by number of tests, ran files of a few long tests such as test_learning last). A file not listed goes first
+(its cost unknown); a stale number only costs balance."""
 
 
 def pytest_collection_modifyitems(session, config, items):
