@@ -124,8 +124,7 @@ order, by number of tests, ran files of a few long tests such as test_learning l
 
 
 def pytest_collection_modifyitems(session, config, items):
-    unknown = max(SECONDS.values()) + 1
-    items.sort(key=lambda item: -SECONDS.get(item.path.stem, unknown))  # stable: a file's own order is kept
+    items.sort(key=lambda item: -SECONDS.get(item.path.stem, float("inf")))  # stable: a file's own order is kept
 
 
 @pytest.fixture(scope="session")

@@ -35,16 +35,16 @@ def _metrics(run_dir):
         return {k: d[k] for k in d.files}
 
 
-def _one_process_runs(*argvs, devices=4, timeout=420):
-    """`train.py`'s main called once per argv, in turn, in one process with `devices` CPU devices: the later runs
-    reuse the programs the first compiled (those of the same config and learner count)."""
+def _one_process_runs(*argvs):
+    """`train.py`'s main called once per argv, in turn, in one process with 4 CPU devices: the later runs reuse the
+    programs the first compiled (those of the same config and learner count)."""
     code = ("import sys; sys.path.insert(0, 'tests'); from cli_helpers import train_main\n"
             f"for argv in {[list(a) for a in argvs]!r}:\n"
             "    rc = train_main(*argv)\n"
             "    if rc:\n"
             "        sys.exit(rc)\n")
-    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=timeout,
-                          env=_env(XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}"))
+    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=420,
+                          env=_env(XLA_FLAGS="--xla_force_host_platform_device_count=4"))
 
 
 @pytest.fixture(scope="module")
