@@ -1,5 +1,7 @@
-"""Run train.py's `main` in the test process (no interpreter start-up, shares compiled programs)."""
+"""Helpers the test modules share: train.py's `main` in the test process (no interpreter start-up, shares compiled
+programs), and XLA's optimisations back on for a claim about optimised programs."""
 
+import contextlib
 import importlib.util
 import os
 
@@ -14,3 +16,19 @@ def train_main(*args) -> int:
         return mod.main(list(args))
     except SystemExit as e:  # argparse's own errors
         return e.code
+
+
+@contextlib.contextmanager
+def optimised_compile():
+    """XLA's optimisations on for what is compiled inside, in a module marked quick_compile (conftest.py): for claims
+    that hold of optimised programs only, such as a switch at its neutral value compiling to the program without it
+    bit for bit (with most optimisations off, the switch's arithmetic by zero stays in the program, and so does its
+    rounding). Call the programs to be compared first inside it: a jitted function keeps the code of its first
+    compile, whatever this setting is later."""
+    import jax
+    before = jax.config.read("jax_disable_most_optimizations")
+    jax.config.update("jax_disable_most_optimizations", False)
+    try:
+        yield
+    finally:
+        jax.config.update("jax_disable_most_optimizations", before)

@@ -197,9 +197,12 @@ def test_renders_a_frame_that_is_not_blank(gl, recorded):
     name, env, _, _, _, out = recorded
     traj = agent.Trajectory(out["qpos"][:, 0], out["reward"][:, 0], out["done"][:, 0] > 0,
                             {k: np.asarray(v)[:, 0] for k, v in out["scene"].items()}, {})
-    frame = render.frames(env, traj, 64, 48, steps=[1])[0]
+    frame = render.frames(env, traj, 64, 48, steps=[1])[0]  # the env's own camera (`render_camera`)
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8, name
     assert frame.std() > 5.0, f"{name}: a blank frame (std {frame.std():.2f})"
+    if getattr(env, "goal_conditioned", False):  # the goal is drawn, in the active target's green
+        r, g, b = (render.frames(env, traj, 160, 120, steps=[1])[0][..., i].astype(int) for i in range(3))
+        assert ((g > 120) & (g > r + 60) & (g > b + 60)).sum() > 3, f"{name}: no goal drawn"
 
 
 def test_spec_describes_the_env_without_a_trainer(recorded):

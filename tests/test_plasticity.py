@@ -12,9 +12,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from cli_helpers import optimised_compile
 from sra import ppo, sweep
 from sra.config import Config, Hyper, preset
 from sra.loop import check_hyper
+
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
 
 TINY_STEPS = 3 * 128  # 3 updates of 4 envs x 32 decisions
 ANALYTIC = (("dynamics", "analytic"),)
@@ -46,12 +49,14 @@ def test_both_switches_are_off_by_default_and_the_networks_keep_their_module_tre
 @pytest.fixture(scope="module")
 def off_and_zero(base):
     """The program without the switch, and the one with it holding a shrink = perturb = 0 learner beside one with
-    shrink-and-perturb on (3 updates each)."""
+    shrink-and-perturb on (3 updates each), compiled with XLA's optimisations on: the bitwise claim below is about
+    optimised programs."""
     def run(conds, **config):  # the same 4-learner table size in both programs (vmap's width is the program's)
         cfg = preset("tiny", total_steps=TINY_STEPS, updates_per_chunk=3, env_overrides=ANALYTIC, **config)[0]
         return sweep.run(cfg, sweep.from_conditions(base, [0, 1], conds), None, progress=False).metrics
-    off = run([{"name": "a"}, {"name": "b"}])
-    mixed = run([{"name": "zero"}, {"name": "on", "shrink": 0.1, "perturb": 0.05}], shrink_perturb=True)
+    with optimised_compile():
+        off = run([{"name": "a"}, {"name": "b"}])
+        mixed = run([{"name": "zero"}, {"name": "on", "shrink": 0.1, "perturb": 0.05}], shrink_perturb=True)
     return off, mixed
 
 

@@ -201,18 +201,3 @@ def test_frames_skip_shadows_where_nothing_receives_them(gl, touchy):
     a = render.frames(env, traj, W, H, steps=[0, 1], shadows=True)
     b = render.frames(env, traj, W, H, steps=[0, 1])
     assert np.abs(a.astype(int) - b).mean() < 1.0
-
-
-# ------------------------------------------------------------------------------------------------ every env
-@pytest.mark.parametrize("name", sorted(envs.names()))
-def test_every_env_renders_with_its_own_camera(gl, name):
-    import sra
-    if name.startswith("probe"):
-        pytest.skip("the PPO probes have no physics to draw")
-    env = envs.make(name)
-    out = sra.rollout(env, steps=3, actions="random", key=jax.random.PRNGKey(0))
-    assert out.trajectory.qpos.shape == (3, env.mj_model.nq)
-    video = render.frames(env, out.trajectory, 64, 48)
-    assert video.shape == (3, 48, 64, 3) and all(f.std() > 2 for f in video)  # a scene, not a blank frame
-    if env.goal_conditioned:  # the goal is drawn
-        assert green(render.frames(env, out.trajectory, 160, 120, steps=[0])[0]).sum() > 3, name

@@ -2,9 +2,10 @@
 (`WalkerConfig.energy_penalty`): the energy term by hand on made-up states, the field off as the walker without it,
 and one tiny run of the study through `train.py --sweep walker_critical_period` whose REPORT.md is checked.
 
-Compiles: one walker step with the penalty (the coefficient is state and the MJX model an argument, so coefficients
-0 and 0.5 and a torque-free model share it), one without, and one tiny training program (2 onsets x 2 betas x 2
-seeds, 2 updates of 1 env x 256 decisions, 64-decision episodes so that episodes finish). The hand computation of
+Compiles, with most of XLA's optimisations off: one walker step with the penalty (the coefficient is state and the
+MJX model an argument, so coefficients 0 and 0.5 and a torque-free model share it) and one tiny training program (2
+onsets x 2 betas x 2 seeds, 2 updates of 1 env x 256 decisions, 64-decision episodes so that episodes finish); with
+them on, the two steps (with and without the penalty) that the bitwise field-off test compares. The hand computation of
 the energy runs on CPU MuJoCo."""
 
 import copy
@@ -19,7 +20,7 @@ import mujoco
 from mujoco import mjx
 
 import sra.envs as envs
-from cli_helpers import train_main
+from cli_helpers import optimised_compile, train_main
 from sra import study
 from sra.config import Hyper
 from sra.curricula import PenaltyOnset, curricula_for
@@ -29,6 +30,8 @@ from sweeps import walker_critical_period as wcp
 
 EPISODE = 16
 SEEDS = (0, 1)
+pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
+
 ONSET = 256  # one update of the smoke run (1 env x 256 decisions): lesson 2 starts with its second update
 
 
@@ -56,8 +59,7 @@ def on():
 
 @pytest.fixture(scope="module")
 def off():
-    env = envs.make("walker", episode_length=EPISODE)
-    return env, _stepper(env)
+    return envs.make("walker", episode_length=EPISODE)
 
 
 def _made_state(env, coef: float):
@@ -125,8 +127,7 @@ def test_energy_is_zero_without_torque_and_nonnegative(on):
 
 
 def test_field_off_is_the_walker_without_it(on, off):
-    env_on, step_on = on
-    env_off, step_off = off
+    env_on, env_off = on[0], off
     plain = envs.make("walker", episode_length=EPISODE, energy_penalty=False)
     for env in (env_off, plain):  # off: the declarations of the walker before the field existed
         assert env.loop_inputs() == {} and loop_inputs_of(env) == {}
@@ -137,12 +138,15 @@ def test_field_off_is_the_walker_without_it(on, off):
     assert env_on.episode_stats == EPISODE_STATS + ENERGY_STATS
     assert set(env_on.loop_inputs()) == {"penalty_coef"} and float(env_on.loop_inputs()["penalty_coef"]) == 0.0
     assert [type(c) for c in curricula_for(_config(), env_on, 1, None)] == [PenaltyOnset]
-    # Bitwise: with the coefficient at its default 0 the penalised walker is the plain one, decision after decision.
+    # Bitwise: with the coefficient at its default 0 the penalised walker is the plain one, decision after decision
+    # (steps of their own, compiled with XLA's optimisations on: a claim about optimised programs).
     s_on, s_off = env_on.reset(jax.random.PRNGKey(5)), env_off.reset(jax.random.PRNGKey(5))
     np.testing.assert_array_equal(np.asarray(s_on.obs), np.asarray(s_off.obs))
+    step_on, step_off = _stepper(env_on), _stepper(env_off)
     for k in jax.random.split(jax.random.PRNGKey(6), 6):
         u = jax.random.uniform(k, (8,), minval=-1.0, maxval=1.0)
-        s_on, s_off = step_on(s_on, u), step_off(s_off, u)
+        with optimised_compile():
+            s_on, s_off = step_on(s_on, u), step_off(s_off, u)
         np.testing.assert_array_equal(np.asarray(s_on.obs), np.asarray(s_off.obs))
         assert np.asarray(s_on.reward).tobytes() == np.asarray(s_off.reward).tobytes()
         for key in STEP_METRICS:
