@@ -87,9 +87,7 @@ def check_hyper(config: Config, hyper: Hyper) -> None:
 
 
 def make_env(config: Config):
-    """The run's env: `envs.spec`'s object, one per env config in a process, so that the programs of configs that
-    share an env (another PPO setting, an evaluation) share its traced physics (`MjxTask`'s nested jit)."""
-    return envs.spec(config).env
+    return envs.make(config.env, config.env_preset, **config.env_kwargs())
 
 
 def make_train(config: Config) -> Trainer:

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-from typing import Callable, Dict, Optional, Tuple
+from typing import Dict, Optional, Tuple
 
 import jax
 import jax.numpy as jnp
@@ -220,12 +220,6 @@ class MjxTask(Env):
         task's own kept). Called outside a trace (an eager reset), every leaf of the state is committed to the
         key's device: the physics' arrays already are and the clock's and metrics' constants would not be, so a
         jitted step would see another signature after its first call and compile again."""
-        if _under_trace(rng):
-            return _traced_once(self, "reset", self._reset_contract)(rng)
-        state = self._reset_contract(rng)
-        return jax.device_put(state, next(iter(rng.devices())))
-
-    def _reset_contract(self, rng: jax.Array) -> State:
         rng, key = jax.random.split(rng)
         state = self.reset_task(key)
         info = dict(state.info)
@@ -234,7 +228,10 @@ class MjxTask(Env):
         info.setdefault("truncation", jnp.float32(0.0))
         info[LOOP] = {**self.loop_inputs(), **dict(info.get(LOOP, {}))}
         metrics = {"nonfinite": jnp.float32(0.0), **self.zero_metrics(), **dict(state.metrics)}
-        return state.replace(info=info, metrics=metrics)
+        state = state.replace(info=info, metrics=metrics)
+        if isinstance(rng, jax.core.Tracer):
+            return state
+        return jax.device_put(state, next(iter(rng.devices())))
 
     def step(self, state: State, action: jax.Array) -> State:
         """`step_task(state, action)` (its `done` says only whether the task ended the episode: a termination),
@@ -244,11 +241,6 @@ class MjxTask(Env):
         task says otherwise; `metrics['nonfinite']` says so). `step_task` sees `done` = 0: a task that never ends
         an episode itself may leave it alone (`state.replace(...)`), even on the decision after an auto-reset, whose
         state carries the finished episode's done = 1."""
-        if _under_trace((state, action)):
-            return _traced_once(self, "step", self._step_contract)(state, action)
-        return self._step_contract(state, action)
-
-    def _step_contract(self, state: State, action: jax.Array) -> State:
         nxt = self.step_task(state.replace(done=jnp.zeros_like(state.done)), action)
         nonfinite = self.nonfinite(nxt.pipeline_state)
         t, truncated = self.clock(state.info, nonfinite, ended=nxt.done > 0)
@@ -305,26 +297,6 @@ class MjxTask(Env):
 
     def _obs(self, data: mjx.Data, info: dict) -> jax.Array:
         raise NotImplementedError
-
-
-def _under_trace(tree) -> bool:
-    return any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(tree))
-
-
-def _traced_once(env: MjxTask, name: str, fn: Callable) -> Callable:
-    """`fn` (the env's reset or step) as a nested `jax.jit`, one per env object: a program that calls it traces
-    the env's physics once per input shapes in a process, and every later program of the same env object (another
-    trainer config, an evaluation, the next chunk size) reuses that jaxpr and its vmapped forms instead of
-    tracing MJX again (a third of a walker program's trace). XLA inlines the call, so the compiled program is the
-    one the plain call gives, bit for bit. Kept on the object itself; a (shallow) copy, which may hold another
-    model, starts its own."""
-    owner, jitted = env.__dict__.get("_traced_once", (None, None))
-    if owner is not env:
-        jitted = {}
-        env.__dict__["_traced_once"] = (env, jitted)
-    if name not in jitted:
-        jitted[name] = jax.jit(fn)
-    return jitted[name]
 
 
 def add_sphere(scene, pos, radius: float, rgba) -> None:
