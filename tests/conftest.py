@@ -22,7 +22,9 @@ A module marked `pytestmark = pytest.mark.quick_compile` compiles with most of X
 modules whose many programs each run for a moment (env steps, hand-made states, a few tiny updates), compiling is
 nearly all of their time and -O0 cuts it by a third to a half; the training-heavy modules stay at level 1, where
 -O0's slower code would cost more than it saves. Only float rounding can change (a module compares its programs with
-each other, compiled alike, or with references within tolerances).
+each other, compiled alike, or with references within tolerances). A claim that holds of optimised programs only (a
+switch at its neutral value compiles to the program without it, bit for bit) compiles what it compares inside
+`cli_helpers.optimised_compile()`.
 """
 
 import gc
@@ -110,14 +112,14 @@ def _quick_compile(request):
 SECONDS = {
     "test_env_contract": 123, "test_walker": 109, "test_distributed": 109, "test_golden": 109, "test_cli_use": 98,
     "test_notebooks": 96, "test_loop": 94, "test_envs": 90, "test_learning": 87, "test_fidelity": 78,
-    "test_sagg_walker": 70, "test_agent": 67, "test_plasticity": 63, "test_walker_critical_period": 61,
-    "test_render": 49, "test_goal_reacher": 48, "test_babbling": 48, "test_point_mass": 42, "test_analysis": 36,
+    "test_sagg_walker": 70, "test_agent": 67, "test_plasticity": 57, "test_walker_critical_period": 70,
+    "test_render": 23, "test_goal_reacher": 48, "test_babbling": 48, "test_point_mass": 42, "test_analysis": 36,
     "test_first_hour": 32, "test_bench": 31, "test_sagg_reacher": 30, "test_alpgmm": 23, "test_goals": 19,
     "test_hinge_chain": 18, "test_ppo": 17, "test_analysis_stats": 3, "test_core_names": 1, "test_docs": 1,
     "test_merge": 1,
 }
-"""Each test file's seconds in a full run on the 2-core CPU (summed `--durations=0` at 08b4e9a, 2026-12-24): the
-order the workers take files in. xdist hands whole files (`--dist loadfile`) to whichever worker is nearly idle, in
+"""Each test file's seconds in a full run on the 2-core CPU (summed `--durations=0` at 08b4e9a, 2026-12-24;
+test_render, test_plasticity and test_walker_critical_period at e6f36b9): the order the workers take files in. xdist hands whole files (`--dist loadfile`) to whichever worker is nearly idle, in
 collection order, so the longest go first and the short ones even out the two workers' end times (its default
 order, by number of tests, ran files of a few long tests such as test_learning last). A file not listed goes first
 (its cost unknown); a stale number only costs balance."""
