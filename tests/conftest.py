@@ -119,10 +119,11 @@ SECONDS = {
     "test_merge": 1,
 }
 """Each test file's seconds in a full run on the 2-core CPU (summed `--durations=0` at 08b4e9a, 2026-12-24;
-test_render, test_plasticity and test_walker_critical_period at e6f36b9): the order the workers take files in. xdist hands whole files (`--dist loadfile`) to whichever worker is nearly idle, in
-collection order, so the longest go first and the short ones even out the two workers' end times (its default
-order, by number of tests, ran files of a few long tests such as test_learning last). A file not listed goes first
-(its cost unknown); a stale number only costs balance."""
+test_render, test_plasticity and test_walker_critical_period at e6f36b9): the order the workers take files in. xdist
+hands whole files (`--dist loadfile`) to whichever worker is nearly idle, in collection order, so the longest go
+first and the short ones even out the two workers' end times (its default order, by number of tests, ran files of a
+few long tests such as test_learning last). A file not listed goes first (its cost unknown); a stale number only
+costs balance."""
 
 
 def pytest_collection_modifyitems(session, config, items):
