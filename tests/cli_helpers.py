@@ -1,5 +1,5 @@
 """Helpers the test modules share: train.py's `main` in the test process (no interpreter start-up, shares compiled
-programs), and XLA's optimisations back on for a claim about optimised programs."""
+programs), XLA's optimisations switched for a module or a claim about optimised programs, a frame's green pixels."""
 
 import contextlib
 import importlib.util
@@ -19,16 +19,28 @@ def train_main(*args) -> int:
 
 
 @contextlib.contextmanager
+def most_optimisations_off(off: bool):
+    """`jax_disable_most_optimizations` set to `off` for what is compiled inside, restored after (conftest.py's
+    quick_compile modules run inside `most_optimisations_off(True)`)."""
+    import jax
+    before = jax.config.read("jax_disable_most_optimizations")
+    jax.config.update("jax_disable_most_optimizations", off)
+    try:
+        yield
+    finally:
+        jax.config.update("jax_disable_most_optimizations", before)
+
+
 def optimised_compile():
     """XLA's optimisations on for what is compiled inside, in a module marked quick_compile (conftest.py): for claims
     that hold of optimised programs only, such as a switch at its neutral value compiling to the program without it
     bit for bit (with most optimisations off, the switch's arithmetic by zero stays in the program, and so does its
     rounding). Call the programs to be compared first inside it: a jitted function keeps the code of its first
     compile, whatever this setting is later."""
-    import jax
-    before = jax.config.read("jax_disable_most_optimizations")
-    jax.config.update("jax_disable_most_optimizations", False)
-    try:
-        yield
-    finally:
-        jax.config.update("jax_disable_most_optimizations", before)
+    return most_optimisations_off(False)
+
+
+def green(frame):
+    """Mask of a rendered frame's pixels in the active target's (and a goal's) green."""
+    r, g, b = (frame[..., i].astype(int) for i in range(3))
+    return (g > 120) & (g > r + 60) & (g > b + 60)

@@ -98,15 +98,10 @@ def _quick_compile(request):
     if request.node.get_closest_marker(QUICK_COMPILE) is None:
         yield
         return
-    import jax
-    before = jax.config.read("jax_disable_most_optimizations")
-    with pytest.MonkeyPatch.context() as mp:
+    from cli_helpers import most_optimisations_off
+    with pytest.MonkeyPatch.context() as mp, most_optimisations_off(True):
         mp.setenv("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
-        jax.config.update("jax_disable_most_optimizations", True)
-        try:
-            yield
-        finally:
-            jax.config.update("jax_disable_most_optimizations", before)
+        yield
 
 
 SECONDS = {

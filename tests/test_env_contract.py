@@ -15,6 +15,7 @@ import pytest
 from brax.envs.base import State
 from mujoco import mjx
 
+from cli_helpers import green
 from sra import agent, envs, render
 from sra.envs.base import LOOP, EpisodeStat, MjxTask, episode_stats_of, loop_inputs_of
 from sra.envs.wrappers import wrap_for_training
@@ -201,8 +202,7 @@ def test_renders_a_frame_that_is_not_blank(gl, recorded):
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8, name
     assert frame.std() > 5.0, f"{name}: a blank frame (std {frame.std():.2f})"
     if getattr(env, "goal_conditioned", False):  # the goal is drawn, in the active target's green
-        r, g, b = (render.frames(env, traj, 160, 120, steps=[1])[0][..., i].astype(int) for i in range(3))
-        assert ((g > 120) & (g > r + 60) & (g > b + 60)).sum() > 3, f"{name}: no goal drawn"
+        assert green(render.frames(env, traj, 160, 120, steps=[1])[0]).sum() > 3, f"{name}: no goal drawn"
 
 
 def test_spec_describes_the_env_without_a_trainer(recorded):

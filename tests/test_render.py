@@ -15,6 +15,7 @@ import jax
 import numpy as np
 import pytest
 
+from cli_helpers import green
 from sra import agent, envs, ppo, render
 from sra.config import preset
 from sra.loop import cached_trainer
@@ -34,12 +35,6 @@ def touchy():
     env = envs.make("sequential_reacher", "realtime", touch_radius=100.0, isi=4 * ISI_DECISIONS,
                     episode_length=EPISODE)  # realtime: no ISI carry-over, so each episode starts with a target
     return env, agent.play(env, key=jax.random.PRNGKey(0), num_steps=STEPS, actions="zero").trajectory
-
-
-def green(frame):
-    """Mask of the active target's green pixels."""
-    r, g, b = (frame[..., i].astype(int) for i in range(3))
-    return (g > 120) & (g > r + 60) & (g > b + 60)
 
 
 # ------------------------------------------------------------------------------------------------ rollout

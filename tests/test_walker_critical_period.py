@@ -28,10 +28,10 @@ from sra.envs.base import LOOP, episode_stats_of, loop_inputs_of, signals_of
 from sra.envs.walker import ENERGY_METRICS, ENERGY_STATS, EPISODE_STATS, STEP_METRICS, WalkerConfig
 from sweeps import walker_critical_period as wcp
 
-EPISODE = 16
-SEEDS = (0, 1)
 pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
 
+EPISODE = 16
+SEEDS = (0, 1)
 ONSET = 256  # one update of the smoke run (1 env x 256 decisions): lesson 2 starts with its second update
 
 
@@ -143,14 +143,14 @@ def test_field_off_is_the_walker_without_it(on, off):
     s_on, s_off = env_on.reset(jax.random.PRNGKey(5)), env_off.reset(jax.random.PRNGKey(5))
     np.testing.assert_array_equal(np.asarray(s_on.obs), np.asarray(s_off.obs))
     step_on, step_off = _stepper(env_on), _stepper(env_off)
-    for k in jax.random.split(jax.random.PRNGKey(6), 6):
-        u = jax.random.uniform(k, (8,), minval=-1.0, maxval=1.0)
-        with optimised_compile():
+    with optimised_compile():  # the first decision compiles both steps
+        for k in jax.random.split(jax.random.PRNGKey(6), 6):
+            u = jax.random.uniform(k, (8,), minval=-1.0, maxval=1.0)
             s_on, s_off = step_on(s_on, u), step_off(s_off, u)
-        np.testing.assert_array_equal(np.asarray(s_on.obs), np.asarray(s_off.obs))
-        assert np.asarray(s_on.reward).tobytes() == np.asarray(s_off.reward).tobytes()
-        for key in STEP_METRICS:
-            assert np.asarray(s_on.metrics[key]).tobytes() == np.asarray(s_off.metrics[key]).tobytes(), key
+            np.testing.assert_array_equal(np.asarray(s_on.obs), np.asarray(s_off.obs))
+            assert np.asarray(s_on.reward).tobytes() == np.asarray(s_off.reward).tobytes()
+            for key in STEP_METRICS:
+                assert np.asarray(s_on.metrics[key]).tobytes() == np.asarray(s_off.metrics[key]).tobytes(), key
     assert plain.config == env_off.config  # naming the field False is building the walker without it
 
 
