@@ -197,3 +197,26 @@ def test_rounding_is_not_an_effect():
     assert not spread_difference([0.1, 0.3], [1.0, 1.7]).valid
     assert not welch_difference([0.1 + 1e-17, 0.1], [0.3, 0.3 + 2e-17]).valid
     assert not paired_difference([1.0, 2.0, 3.0], [0.9, 1.9, 2.9]).valid  # a constant shift: no variance
+
+
+def test_a_constant_side_is_tested_without_scipys_precision_warning():
+    """One condition's learners all equal (float32 values, as a sweep's metrics are), the other's spread: Welch's
+    t is defined (the spread side's variance) and scipy's result stands, but scipy warns "Precision loss occurred
+    in moment calculation" on the constant side; a report of coinciding or still conditions printed one such
+    warning per comparison. Every test here runs without it, with scipy's own numbers."""
+    import warnings
+    from sra.analysis.stats import brown_forsythe, paired, welch
+    still = np.float32([0.175, 0.175, 0.175])
+    moving = np.float32([-0.91, -1.18, -1.02])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        t = welch(still, moving)
+        d = welch_difference(still, moving, n_boot=0)
+        paired(still, moving)
+        brown_forsythe(still, moving)
+        slope_ci(still)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ref = stats.ttest_ind(still.astype(np.float64), moving.astype(np.float64), equal_var=False)
+    assert np.isfinite(t.t) and t.t == pytest.approx(ref.statistic) and t.p == pytest.approx(ref.pvalue)
+    assert d.valid and d.t == pytest.approx(ref.statistic)

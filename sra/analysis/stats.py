@@ -14,6 +14,7 @@ SD; the paper does not say which). On pooled summaries of correlated learners bo
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import warnings
 from dataclasses import dataclass, replace
@@ -79,14 +80,16 @@ def _finite(x) -> np.ndarray:
 def welch(a, b) -> TTest:
     """Welch's two-sample t-test (scipy `ttest_ind(equal_var=False)`); NaNs are dropped.
 
-    Fewer than 2 finite values on a side, or no variance on both sides, gives t = p = NaN.
+    Fewer than 2 finite values on a side, or no variance but rounding on both sides (`_constant`), gives
+    t = p = NaN.
     """
     a, b = _finite(a), _finite(b)
     mean_a = float(a.mean()) if a.size else np.nan
     mean_b = float(b.mean()) if b.size else np.nan
-    if a.size < 2 or b.size < 2 or (np.ptp(a) == 0 and np.ptp(b) == 0):
+    if a.size < 2 or b.size < 2 or (_constant(a) and _constant(b)):
         return TTest(np.nan, np.nan, np.nan, mean_a, mean_b, a.size, b.size)
-    res = stats.ttest_ind(a, b, equal_var=False)
+    with _nearly_equal_values():
+        res = stats.ttest_ind(a, b, equal_var=False)
     return TTest(float(res.statistic), float(res.df), float(res.pvalue), mean_a, mean_b, a.size, b.size)
 
 
@@ -97,9 +100,10 @@ def brown_forsythe(a, b) -> TTest:
     a, b = _finite(a), _finite(b)
     sd_a = float(a.std(ddof=1)) if a.size > 1 else np.nan
     sd_b = float(b.std(ddof=1)) if b.size > 1 else np.nan
-    if a.size < 2 or b.size < 2 or (np.ptp(a) == 0 and np.ptp(b) == 0):
+    if a.size < 2 or b.size < 2 or (_constant(a) and _constant(b)):
         return TTest(np.nan, np.nan, np.nan, sd_a, sd_b, a.size, b.size)
-    res = stats.levene(a, b, center="median")
+    with _nearly_equal_values():
+        res = stats.levene(a, b, center="median")
     t = float(np.sqrt(res.statistic)) * (1.0 if sd_a >= sd_b else -1.0)
     return TTest(t, float(a.size + b.size - 2), float(res.pvalue), sd_a, sd_b, a.size, b.size)
 
@@ -110,10 +114,11 @@ def paired(a, b) -> TTest:
     ok = np.isfinite(a) & np.isfinite(b)
     a, b = a[ok], b[ok]
     n = int(a.size)
-    if n < 2 or np.ptp(a - b) == 0:
+    if n < 2 or _constant(a - b):
         mean_a, mean_b = (float(a.mean()), float(b.mean())) if n else (np.nan, np.nan)
         return TTest(np.nan, np.nan, np.nan, mean_a, mean_b, n, n)
-    res = stats.ttest_rel(a, b)
+    with _nearly_equal_values():
+        res = stats.ttest_rel(a, b)
     return TTest(float(res.statistic), float(res.df), float(res.pvalue), float(a.mean()), float(b.mean()), n, n)
 
 
@@ -285,6 +290,16 @@ def _constant(x: np.ndarray) -> bool:
     return bool(np.ptp(x) <= 1e-12 * max(1.0, float(np.max(np.abs(x)))))
 
 
+@contextlib.contextmanager
+def _nearly_equal_values():
+    """scipy's "Precision loss occurred in moment calculation" warning off: it fires on nearly equal values (a
+    still group, two seeds of conditions that coincide) beyond `_constant`'s rounding, where the test's result
+    stands; a report would otherwise print one warning per such comparison."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
+        yield
+
+
 def _mean_diff(x, y, axis=-1):
     return np.mean(x, axis=axis) - np.mean(y, axis=axis)
 
@@ -308,8 +323,7 @@ def welch_difference(a, b, rng: int = 0, n_boot: int = N_BOOT) -> Difference:
     sd = pooled_sd(a, b)
     if a.size < 2 or b.size < 2 or (_constant(a) and _constant(b)):
         return _nan_difference(a, b, False, sd)
-    with warnings.catch_warnings():  # scipy warns on nearly equal values (a still group): the result stands
-        warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
+    with _nearly_equal_values():
         res = stats.ttest_ind(a, b, equal_var=False)
         ci = res.confidence_interval(CONFIDENCE)
     boot = _bootstrap((a, b), _mean_diff, rng, n_boot)
@@ -330,8 +344,7 @@ def paired_difference(a, b, rng: int = 0, n_boot: int = N_BOOT) -> Difference:
     sd = float(d.std(ddof=1)) if d.size > 1 else float("nan")
     if d.size < 2 or _constant(d):
         return _nan_difference(a, b, True, sd)
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
+    with _nearly_equal_values():
         res = stats.ttest_rel(a, b)
         ci = res.confidence_interval(CONFIDENCE)
     boot = _bootstrap((d,), lambda x, axis=-1: np.mean(x, axis=axis), rng, n_boot)
@@ -476,8 +489,9 @@ def slope_ci(slopes, per: float = 1e6) -> Slope:
     """Slope of a condition: the mean of its learners' slopes [n] (NaNs dropped) with a t CI (scipy
     `ttest_1samp`); no CI below 2 learners."""
     s = _finite(slopes)
-    if s.size < 2 or np.ptp(s) == 0:
+    if s.size < 2 or _constant(s):
         mean = float(s.mean()) if s.size else float("nan")
         return Slope(mean, np.nan, np.nan, s.size, per)
-    ci = stats.ttest_1samp(s, 0.0).confidence_interval(CONFIDENCE)
+    with _nearly_equal_values():
+        ci = stats.ttest_1samp(s, 0.0).confidence_interval(CONFIDENCE)
     return Slope(float(s.mean()), float(ci.low), float(ci.high), s.size, per)
