@@ -207,7 +207,8 @@ QUICK_COMPILE = {"xla_cpu_use_fusion_emitters": False}
 """XLA options for the rollout, a program compiled for one short run (3,000 decisions take ~0.1 s; its compile ~5 s
 on a 2-core CPU): XLA:CPU's classic elemental emitters instead of its MLIR fusion emitters compile it about 40 %
 faster (6.6 -> 3.9 s, BENCHMARKS.md). Only float rounding differs from XLA's defaults; the training programs
-keep those."""
+keep those. The XLA of jax 0.11 has only the fusion emitters and rejects the option: there the rollout compiles
+with the defaults (`quick_compile_options`)."""
 
 
 @functools.lru_cache(maxsize=None)

@@ -15,7 +15,8 @@ most of the suite's time is compiling, which level 1 cuts by about a third and t
 again, while the training-heavy tests run as fast (level 0 made them much slower). Only float rounding changes (the
 golden runs stay within their tolerances); programs users compile keep XLA's defaults. `XLA_FLAGS` naming either
 setting wins; subprocesses inherit both. The flags are probed once in a subprocess first (an XLA that no longer knows
-a flag aborts the process) and one it does not know is left out.
+a flag aborts the process) and one it does not know is left out (jax 0.11's XLA has only the fusion emitters:
+there the suite runs at level 1 with them).
 
 A module marked `pytestmark = pytest.mark.quick_compile` compiles with most of XLA's optimisations off
 (`jax_disable_most_optimizations`: LLVM -O0 without its expensive passes), it and the subprocesses it starts: for the

@@ -90,8 +90,15 @@ def test_the_rollouts_quick_compile_is_the_default_codegens_rollout(goal_run, mo
     from sra import agent as A
     agent = sra.load(goal_run[0])
     quick = sra.rollout(agent, episodes=3, key=jax.random.PRNGKey(7))
+    cases = [({"xla_no_such_option": 1}, False)]
+    if A.quick_compile_options() == A.QUICK_COMPILE:  # jax 0.10's XLA:CPU has the classic emitters
+        cases.insert(0, ({"xla_cpu_use_fusion_emitters": True}, True))
+    else:  # jax 0.11's has only the fusion emitters: the rollout compiles with the defaults, for that reason alone
+        assert A.quick_compile_options() == {}
+        with pytest.raises(jax.errors.JaxRuntimeError, match="No such compile option"):
+            jax.jit(lambda x: x + 1, compiler_options=A.QUICK_COMPILE)(np.float32(0))
     try:
-        for options, expect in (({"xla_cpu_use_fusion_emitters": True}, True), ({"xla_no_such_option": 1}, False)):
+        for options, expect in cases:
             monkeypatch.setattr(A, "QUICK_COMPILE", options)
             monkeypatch.setattr(A, "_PLAYS", {})
             A.quick_compile_options.cache_clear()
