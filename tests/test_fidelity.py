@@ -170,14 +170,17 @@ def test_conditions_with_env_fields_validate():
 # 2026-12-20's machine and in CI under 4.2.0; 0.443 (3.565) under the suite's XLA flags since 2026-12-24, see
 # conftest.py; 0.416 (3.556) with XLA's optimisations off, as this module compiles since its quick_compile marker): the
 # scripted controller's trajectory in one episode diverges from float-level differences of the compiled program
-# (touches 4.5 in every case). It must match one of them.
+# (touches 4.5 in every case). realtime/scripted has two: (10.16, 11.625, 0.204) under jax 0.10.2 on the development
+# machines and in CI, and (10.397, 11.875, 0.2085) under jax 0.11.2 on an Intel Xeon (the GPU machine's CPUs,
+# 2026-12-25: two touches more in 8 episodes; on another such host the same code gave the first). It must match one
+# of them.
 CALIBRATION = {
     ("paper", "random"): (-0.927, 0.375, 1.198),
     ("paper", "scripted"): (0.641, 1.0, 0.282),
     ("unity", "random"): (-0.792, 0.5625, 1.198),
     ("unity", "scripted"): ((3.596, 4.5, 0.402), (3.550, 4.5, 0.430), (3.565, 4.5, 0.443), (3.556, 4.5, 0.416)),
     ("realtime", "random"): (0.227, 0.719, 0.299),
-    ("realtime", "scripted"): (10.16, 11.625, 0.204),
+    ("realtime", "scripted"): ((10.16, 11.625, 0.204), (10.397, 11.875, 0.2085)),
 }
 
 
