@@ -489,7 +489,7 @@ def slope_ci(slopes, per: float = 1e6) -> Slope:
     """Slope of a condition: the mean of its learners' slopes [n] (NaNs dropped) with a t CI (scipy
     `ttest_1samp`); no CI below 2 learners."""
     s = _finite(slopes)
-    if s.size < 2 or _constant(s):
+    if s.size < 2 or np.ptp(s) == 0:  # not `_constant`: slopes per learner step are tiny numbers
         mean = float(s.mean()) if s.size else float("nan")
         return Slope(mean, np.nan, np.nan, s.size, per)
     with _nearly_equal_values():
