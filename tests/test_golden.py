@@ -15,7 +15,9 @@ samples (clip_fraction 15/256 -> 14/256); under jax 0.11.2 (whose XLA:CPU has on
 suite's compile flags differ) on an Intel Xeon host (the GPU machine's CPUs, 2026-12-25), the walker's policy loss
 moved by up to 2.9e-2 of its scale by the third update (its first-update value 0.01090 against the recorded 0.01070,
 the value the development machine gives with XLA's loop-invariant code motion off), while another such host gave the
-recorded numbers. So these two cases are compared within a fraction of each metric's largest
+recorded numbers; under jax 0.12.1 (a fresh install on Python 3.12, 2026-12-25, this AMD EPYC machine) at -O0 the
+walker's return moved by 12 % of its scale by the fourth update (its policy loss by 4.8 %), against 1.5 % at most of
+any metric with XLA's optimisations on, so the walker compiles optimised here (OPTIMISED). So these two cases are compared within a fraction of each metric's largest
 recorded magnitude, and a count-valued metric (clip_fraction, a share of an update's minibatch samples) within one
 count: loose enough for float drift, far too tight for a change to the loss, the rollout or the optimiser to pass.
 The other four cases keep rtol 2e-4 (under mujoco-mjx 4.2.0 goal_reacher moved by at most 8e-6 of a scale), except
@@ -23,11 +25,13 @@ that an element may instead be within 1e-3 of its metric's scale: on an AMD EPYC
 the code of the commit that had passed CI) reacher_paper's policy loss moved by 6e-6 at one element, 2.9e-3 of that
 element but 2.8e-4 of the metric's scale, while every other strict case stayed within 5e-5 of a scale."""
 
+import contextlib
 import os
 
 import numpy as np
 import pytest
 
+from cli_helpers import optimised_compile
 from golden.make_golden import CASES, run_case  # tests/golden (pytest puts tests/ on sys.path)
 
 pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
@@ -42,6 +46,10 @@ CHAOTIC = {"walker": 4e-2, "goal_reacher_mat": 2e-2}
 STRICT_SCALE = 1e-3
 """The other cases: each element within rtol 2e-4, or within this fraction of the metric's largest recorded magnitude
 (an element near zero of a mean of near-cancelling terms, as the policy loss, has no meaningful relative error)."""
+OPTIMISED = {"walker"}
+"""Cases compiled with XLA's optimisations on in this quick_compile module (`cli_helpers.optimised_compile`): -O0's
+reordered float arithmetic, amplified through the walker's foot contacts, leaves the recorded run's envelope under
+newer XLAs (see the module's docstring); the recorded numbers come from optimised programs."""
 COUNTED = {"clip_fraction"}
 """Metrics that are a count over an update's minibatch samples: compared within one count in a CHAOTIC case."""
 
@@ -61,7 +69,8 @@ def golden():
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_first_updates_match_the_recorded_run(golden, case):
-    got = run_case(case)
+    with optimised_compile() if case in OPTIMISED else contextlib.nullcontext():
+        got = run_case(case)
     want = {k.split("/", 1)[1]: v for k, v in golden.items() if k.startswith(case + "/")}
     assert want, f"no golden data for {case}"
     compared = 0

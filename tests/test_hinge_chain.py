@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from cli_helpers import optimised_compile
 from sra import envs
 from sra.envs.hinge_chain import HingeChain, cholesky_solve
 from sra.envs.reacher import ReacherConfig, load_model
@@ -95,7 +96,9 @@ def test_each_decision_of_a_trajectory_equals_mjxs():
     joints within 1e-4, the observation (velocities up to ~30) and the reward within 1e-4 relative to max(1, |x|);
     and against float64 MuJoCo from the same states, the analytic velocities are as close as MJX's own float32
     ones (free-running, the chaotic arm would part, as two MJX paths do). The goal reacher's arm is the same code
-    (`sra.envs.reacher.Arm`)."""
+    (`sra.envs.reacher.Arm`). Compiled with XLA's optimisations on, as users' programs are: at -O0 (this module's
+    setting) jax 0.12.1's XLA:CPU rounds one observation element of 37,000 to 1.3e-4 (1.7e-5 optimised, 1.2e-5 at
+    -O0 under jax 0.10.2)."""
     reference, analytic = envs.make("sequential_reacher"), envs.make("sequential_reacher", dynamics="analytic")
     actions = jax.random.uniform(jax.random.PRNGKey(1), (1000, 4), minval=-1.0, maxval=1.0)
 
@@ -107,7 +110,8 @@ def test_each_decision_of_a_trajectory_equals_mjxs():
         _, (states, ref) = jax.lax.scan(body, reference.reset(key), actions)
         return states, ref, jax.vmap(analytic.step)(states, actions)
 
-    states, ref, got = both(jax.random.PRNGKey(0))
+    with optimised_compile():
+        states, ref, got = both(jax.random.PRNGKey(0))
     assert float(jnp.abs(ref.pipeline_state.qvel).max()) > 1.0  # the arm swings
     for a, b, what, relative in ((ref.pipeline_state.qpos, got.pipeline_state.qpos, "qpos", False),
                                  (ref.pipeline_state.qvel, got.pipeline_state.qvel, "qvel", False),
