@@ -11,15 +11,15 @@ identical numbers under the same versions), new dependency versions moved them: 
 moved the walker by up to 6e-4 of a metric's scale in the first update and up to 9e-3 by the fourth (its policy loss,
 a mean of near-cancelling terms, by 6 % of one element); mujoco-mjx 4.2.0 moved goal_reacher_mat by up to 6e-3 of a
 metric's scale (its value loss; approx_kl by 2.4e-3 in the first update) and flipped one of the walker's clipped
-samples (clip_fraction 15/256 -> 14/256); under jax 0.11.2 (whose XLA:CPU has only the fusion emitters, so the
-suite's compile flags differ) on an Intel Xeon host (the GPU machine's CPUs, 2026-12-25), the walker's policy loss
-moved by up to 2.9e-2 of its scale by the third update (its first-update value 0.01090 against the recorded 0.01070,
-the value the development machine gives with XLA's loop-invariant code motion off), while another such host gave the
-recorded numbers; under jax 0.12.1 (a fresh install on Python 3.12, 2026-12-25, this AMD EPYC machine) at -O0 the
-walker's return moved by 12 % of its scale by the fourth update (its policy loss by 4.8 %), against 1.5 % at most of
-any metric with XLA's optimisations on, so the walker compiles optimised here (OPTIMISED). So these two cases are compared within a fraction of each metric's largest
-recorded magnitude, and a count-valued metric (clip_fraction, a share of an update's minibatch samples) within one
-count: loose enough for float drift, far too tight for a change to the loss, the rollout or the optimiser to pass.
+samples (clip_fraction 15/256 -> 14/256). At -O0, the setting of this quick_compile module, newer XLAs move the
+walker further: under jax 0.11.2 on one Intel Xeon host (the GPU machines' CPUs, 2026-12-25) its policy loss by up to
+2.9e-2 of its scale by the third update (another such host: 3.8e-4), under jax 0.12.1 (a fresh install on Python
+3.12, an AMD EPYC) its return by 12 % by the fourth. Compiled with XLA's optimisations on, as the recorded run was,
+it stays within 1.5e-2 under 0.12.1 and 4.4e-3 under 0.11.2 (one clipped sample apart; on the second Xeon host,
+the first was not measured so), so the walker compiles optimised here (OPTIMISED). So these two cases are compared
+within a fraction of each metric's largest recorded magnitude, and a count-valued metric (clip_fraction, a share of
+an update's minibatch samples) within one count: loose enough for float drift, far too tight for a change to the
+loss, the rollout or the optimiser to pass.
 The other four cases keep rtol 2e-4 (under mujoco-mjx 4.2.0 goal_reacher moved by at most 8e-6 of a scale), except
 that an element may instead be within 1e-3 of its metric's scale: on an AMD EPYC machine (2026-12-22, same versions,
 the code of the commit that had passed CI) reacher_paper's policy loss moved by 6e-6 at one element, 2.9e-3 of that
@@ -41,7 +41,7 @@ RENAMED = {"range_shoulder": "range_proximal", "range_elbow": "range_distal", "e
 CHANGED = {"isi_distance_to_optimal"}
 """Metrics whose definition changed on purpose after the recording: the ISI distance is pooled over an update's ISI
 decisions (an episode without ISI decisions counted as 0 in the per-episode mean before)."""
-CHAOTIC = {"walker": 4e-2, "goal_reacher_mat": 2e-2}
+CHAOTIC = {"walker": 2e-2, "goal_reacher_mat": 2e-2}
 """Cases compared within this fraction of each metric's largest recorded magnitude (see the module's docstring)."""
 STRICT_SCALE = 1e-3
 """The other cases: each element within rtol 2e-4, or within this fraction of the metric's largest recorded magnitude
