@@ -384,3 +384,40 @@ def test_one_seed_per_condition_reports_without_warnings(tmp_path):
         warnings.simplefilter("error", RuntimeWarning)
         text = analyze(run).read_text()
     assert "learner SDs – vs –" in text
+
+
+def test_slimmed_tree_snapshots_load_at_full_size(tmp_path):
+    """sra.analysis.goals.slim_snapshots keeps the trees of some learners (to commit a large run): loading gives every
+    per-learner array back at the run's learner count, the kept rows exactly, the others NaN / False / -1, and the
+    rest of a snapshot (held-out goals, its update) unchanged; slimming twice is slimming once."""
+    from sra.analysis import goals as GA
+    n, nodes, goals = 6, 5, 4
+    rng = np.random.default_rng(0)
+    (tmp_path / "config.json").write_text(json.dumps({"config": {}}))
+    np.savez(tmp_path / "metrics.npz", seed=np.arange(n) % 2, condition=np.arange(n) // 2)
+    (tmp_path / "snapshots").mkdir()
+    snap = {"bounds": rng.normal(size=(n, nodes, 2, 3)).astype(np.float32), "is_leaf": rng.random((n, nodes)) < 0.5,
+            "count": rng.integers(0, 9, (n, nodes)).astype(np.int32), "n_nodes": np.full(n, nodes, np.int32),
+            "eval_success": rng.random((n, goals)).astype(np.float32),
+            "test_goals": rng.normal(size=(goals, 3)).astype(np.float32), "update": np.int64(7),
+            "learner_steps": np.int64(7168)}
+    np.savez_compressed(tmp_path / "snapshots" / "tree_000007.npz", **snap)
+    _, metrics, _ = GA.load_goal_run(str(tmp_path))
+    keep = GA.first_of_each_condition(metrics)
+    np.testing.assert_array_equal(keep, [0, 2, 4])
+    for _ in range(2):
+        assert GA.slim_snapshots(str(tmp_path), keep) > 0
+        with np.load(tmp_path / "snapshots" / "tree_000007.npz") as data:
+            assert data["bounds"].shape[0] == 3 and data[GA.SLIM_KEY].tolist() == [0, 2, 4]
+        (got,) = GA.load_goal_run(str(tmp_path))[2]
+        assert GA.SLIM_KEY not in got and set(got) == set(snap)
+        for k in ("test_goals", "update", "learner_steps"):
+            np.testing.assert_array_equal(got[k], snap[k])
+        for k in ("bounds", "is_leaf", "count", "n_nodes", "eval_success"):
+            assert got[k].shape == snap[k].shape and got[k].dtype == snap[k].dtype, k
+            np.testing.assert_array_equal(got[k][keep], snap[k][keep])
+        dropped = [1, 3, 5]
+        assert np.isnan(got["bounds"][dropped]).all() and np.isnan(got["eval_success"][dropped]).all()
+        assert not got["is_leaf"][dropped].any() and (got["count"][dropped] == -1).all()
+    with pytest.raises(ValueError, match=r"keep must be learner indices in 0\.\.5, got \[6\]"):
+        GA.slim_snapshots(str(tmp_path), [6])

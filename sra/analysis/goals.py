@@ -83,6 +83,8 @@ def evaluation_hook(config, learners_table, run_dir: Optional[str], test_goals: 
 
 # ---------------------------------------------------------------------------------------------- analysis
 def load_goal_run(run_dir: str):
+    """(config.json's record, metrics.npz's columns, the tree snapshots in training order). A snapshot slimmed by
+    `slim_snapshots` comes back at the run's full learner count, its dropped learners' rows NaN (False, -1)."""
     with open(os.path.join(run_dir, "config.json")) as f:
         spec = json.load(f)
     with np.load(os.path.join(run_dir, "metrics.npz")) as data:
@@ -93,8 +95,58 @@ def load_goal_run(run_dir: str):
     snaps = []
     for path in sorted(glob.glob(os.path.join(run_dir, "snapshots", "tree_*.npz"))):
         with np.load(path) as data:
-            snaps.append({k: data[k] for k in data.files})
+            snap = {k: data[k] for k in data.files}
+        if SLIM_KEY in snap:
+            snap = _widen(snap, len(metrics["seed"]))
+        snaps.append(snap)
     return spec, metrics, snaps
+
+
+SLIM_KEY = "kept_learners"
+"""In a slimmed snapshot: the learner indices (rows of the run's learner axis) whose trees it keeps."""
+
+
+def _widen(snap, n: int):
+    """A slimmed snapshot's per-learner arrays at all `n` learners again: the kept rows in place, the rest NaN
+    (float), False (bool) or -1 (integer)."""
+    kept = np.asarray(snap.pop(SLIM_KEY))
+    out = {}
+    for k, v in snap.items():
+        if v.ndim and v.shape[0] == kept.size and k != "test_goals":
+            fill = np.nan if v.dtype.kind == "f" else (False if v.dtype == bool else -1)
+            full = np.full((n,) + v.shape[1:], fill, v.dtype)
+            full[kept] = v
+            v = full
+        out[k] = v
+    return out
+
+
+def slim_snapshots(run_dir: str, keep) -> int:
+    """Rewrite a run's tree snapshots to keep only the learners `keep` (indices), e.g. to commit a large run's
+    results: the figures draw one learner a condition. Returns the bytes the snapshots take afterwards."""
+    keep = np.unique(np.asarray(keep, np.int64))
+    _, metrics, _ = load_goal_run(run_dir)
+    n = len(metrics["seed"])
+    if keep.size == 0 or keep[0] < 0 or keep[-1] >= n:
+        raise ValueError(f"keep must be learner indices in 0..{n - 1}, got {keep.tolist()}")
+    total = 0
+    for path in sorted(glob.glob(os.path.join(run_dir, "snapshots", "tree_*.npz"))):
+        with np.load(path) as data:
+            snap = {k: data[k] for k in data.files}
+        if SLIM_KEY in snap:
+            snap = _widen(snap, n)
+        slim = {k: (v[keep] if v.ndim and v.shape[0] == n and k != "test_goals" else v) for k, v in snap.items()}
+        slim[SLIM_KEY] = keep
+        np.savez_compressed(path + ".tmp.npz", **slim)
+        os.replace(path + ".tmp.npz", path)
+        total += os.path.getsize(path)
+    return total
+
+
+def first_of_each_condition(metrics) -> np.ndarray:
+    """The learner index of each condition's first learner (what the studies' region figures draw)."""
+    _, first = np.unique(np.asarray(metrics["condition"]), return_index=True)
+    return np.sort(first)
 
 
 def by_condition(spec, metrics):
