@@ -421,3 +421,17 @@ def test_slimmed_tree_snapshots_load_at_full_size(tmp_path):
         assert not got["is_leaf"][dropped].any() and (got["count"][dropped] == -1).all()
     with pytest.raises(ValueError, match=r"keep must be learner indices in 0\.\.5, got \[6\]"):
         GA.slim_snapshots(str(tmp_path), [6])
+
+
+def test_a_resumed_goal_run_saves_only_the_snapshots_after_its_last(tmp_path):
+    """The SAGG studies' evaluation hook starts from `saved_marks`: a resumed run's existing snapshots cover every
+    mark up to the latest of them (before, a resume wrote one more snapshot at its first chunk, e.g. update 1190
+    between the marks 980 and 1230, which the figures then drew instead of a mark)."""
+    from sra.analysis import goals as GA
+    marks = [250, 490, 740, 980, 1230, 1470, 1720, 1960]
+    assert GA.saved_marks(None, marks) == set() and GA.saved_marks(str(tmp_path), marks) == set()
+    (tmp_path / "snapshots").mkdir()
+    for u in (250, 490, 740, 980):
+        np.savez(tmp_path / "snapshots" / f"tree_{u:06d}.npz", update=np.int64(u))
+    np.savez(tmp_path / "snapshots" / "tree_001230.npz.tmp.npz", update=np.int64(1230))  # a save cut short
+    assert GA.saved_marks(str(tmp_path), marks) == {250, 490, 740, 980}

@@ -11,6 +11,7 @@ from __future__ import annotations
 import glob
 import json
 import os
+import re
 from typing import Dict, List, Optional
 
 import numpy as np
@@ -51,7 +52,7 @@ def evaluation_hook(config, learners_table, run_dir: Optional[str], test_goals: 
     goals = jax.numpy.asarray(test_goals)
     total = config.num_updates
     marks = sorted({max(1, int(round(total * (i + 1) / NUM_SNAPSHOTS))) for i in range(NUM_SNAPSHOTS)})
-    saved = set()
+    saved = saved_marks(run_dir, marks)  # a resumed run: the marks its snapshots already cover
     n = learners_table.size
 
     @jax.jit
@@ -81,6 +82,20 @@ def evaluation_hook(config, learners_table, run_dir: Optional[str], test_goals: 
     return hook
 
 
+def saved_marks(run_dir: Optional[str], marks) -> set:
+    """The snapshot marks (updates) a run directory's snapshots already cover: every mark up to its latest
+    snapshot's update (a resumed run then saves only the marks after it, not one more at its first chunk)."""
+    paths = snapshot_paths(run_dir) if run_dir is not None else []
+    last = max((int(os.path.basename(p)[len("tree_"):-len(".npz")]) for p in paths), default=0)
+    return {m for m in marks if m <= last}
+
+
+def snapshot_paths(run_dir: str) -> List[str]:
+    """A run's tree snapshots in training order (snapshots/tree_<update>.npz; not a killed save's .tmp file)."""
+    paths = glob.glob(os.path.join(run_dir, "snapshots", "tree_*.npz"))
+    return sorted(p for p in paths if re.fullmatch(r"tree_\d+\.npz", os.path.basename(p)))
+
+
 # ---------------------------------------------------------------------------------------------- analysis
 def load_goal_run(run_dir: str):
     """(config.json's record, metrics.npz's columns, the tree snapshots in training order). A snapshot slimmed by
@@ -93,7 +108,7 @@ def load_goal_run(run_dir: str):
         if old in metrics and new not in metrics:
             metrics[new] = metrics.pop(old)
     snaps = []
-    for path in sorted(glob.glob(os.path.join(run_dir, "snapshots", "tree_*.npz"))):
+    for path in snapshot_paths(run_dir):
         with np.load(path) as data:
             snap = {k: data[k] for k in data.files}
         if SLIM_KEY in snap:
@@ -130,7 +145,7 @@ def slim_snapshots(run_dir: str, keep) -> int:
     if keep.size == 0 or keep[0] < 0 or keep[-1] >= n:
         raise ValueError(f"keep must be learner indices in 0..{n - 1}, got {keep.tolist()}")
     total = 0
-    for path in sorted(glob.glob(os.path.join(run_dir, "snapshots", "tree_*.npz"))):
+    for path in snapshot_paths(run_dir):
         with np.load(path) as data:
             snap = {k: data[k] for k in data.files}
         if SLIM_KEY in snap:
