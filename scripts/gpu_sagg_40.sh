@@ -6,20 +6,23 @@
 # (scripts/gpu_sweep_stage.sh: a second call on the same warm machine resumes from the checkpoint); returns
 # $OUT/sagg_reacher.tgz after every call, finished or not (slimmed to fit what a call returns).
 #   bash scripts/gpu_sagg_40.sh     (carry .whl)   locally: tar xzf sagg_reacher.tgz -C results
+#   STEPS=10035200 RUN_NAME=sagg_reacher_10m bash scripts/gpu_sagg_40.sh   the same learners on to 10M steps (the
+#       schedules run to Config.schedule_steps whatever the budget; about two calls on one warm machine)
 #   NO_GPU_ENV=1 SEEDS=1 STAGE_ARGS="--preset tiny --steps 512" OUT=/tmp/o bash scripts/gpu_sagg_40.sh   (CPU dry run)
 T0=$(date +%s)
 DONE_FILE=sagg40.done
 source scripts/gpu_sweep_stage.sh
-run_stage sagg_reacher --seeds ${SEEDS:-40} --env-set dynamics=analytic ${STAGE_ARGS}
+run_stage sagg_reacher --seeds ${SEEDS:-40} --env-set dynamics=analytic ${STEPS:+--steps $STEPS} ${STAGE_ARGS}
 # The stage's tarball (22 MB at 40 seeds) is over what comes back from $OUT (16 MiB a file): tar a copy with the
 # region trees of each condition's first learner (what the figures draw) and without the per-update CSV instead.
-if [ -f runs/sagg_reacher/metrics.npz ]; then
+RUN=${RUN_NAME:-sagg_reacher}
+if [ -f runs/$RUN/metrics.npz ]; then
   rm -rf /tmp/sagg_slim && mkdir -p /tmp/sagg_slim
-  tar cf - --exclude checkpoints --exclude progress.csv -C runs sagg_reacher | tar xf - -C /tmp/sagg_slim
+  tar cf - --exclude checkpoints --exclude progress.csv -C runs $RUN | tar xf - -C /tmp/sagg_slim
   python -c "import sys; from sra.analysis import goals as G; d = sys.argv[1]; \
 print('snapshots slimmed to', G.slim_snapshots(d, G.first_of_each_condition(G.load_goal_run(d)[1])), 'bytes')" \
-    /tmp/sagg_slim/sagg_reacher 2>&1 | tee -a $OUT/log.txt
-  tar czf $OUT/sagg_reacher.tgz -C /tmp/sagg_slim sagg_reacher
+    /tmp/sagg_slim/$RUN 2>&1 | tee -a $OUT/log.txt
+  tar czf $OUT/$RUN.tgz -C /tmp/sagg_slim $RUN
 fi
 ls -la $OUT >> $OUT/log.txt
 echo "== done at +$(( $(date +%s) - T0 ))s; stages done: $(tr '\n' ' ' < runs/$DONE_FILE)" | tee -a $OUT/log.txt
