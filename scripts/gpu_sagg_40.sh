@@ -13,14 +13,14 @@ T0=$(date +%s)
 DONE_FILE=sagg40.done
 source scripts/gpu_sweep_stage.sh
 run_stage sagg_reacher --seeds ${SEEDS:-40} --env-set dynamics=analytic ${STEPS:+--steps $STEPS} ${STAGE_ARGS}
-# The stage's tarball (22 MB at 40 seeds) is over what comes back from $OUT (16 MiB a file): tar a copy with the
-# region trees of each condition's first learner (what the figures draw) and without the per-update CSV instead.
+# The stage's tarball (22 MB at 40 seeds x 5M) is over what comes back from $OUT (16 MiB a file): tar a copy slimmed
+# to what the analysis reads (sweeps.sagg_reacher.slim: metrics.npz's analysed columns, the region trees of each
+# condition's first learner) and without the per-update CSV instead (2 MB at 5M, 4 MB at 10M).
 RUN=${RUN_NAME:-sagg_reacher}
 if [ -f runs/$RUN/metrics.npz ]; then
   rm -rf /tmp/sagg_slim && mkdir -p /tmp/sagg_slim
   tar cf - --exclude checkpoints --exclude progress.csv -C runs $RUN | tar xf - -C /tmp/sagg_slim
-  python -c "import sys; from sra.analysis import goals as G; d = sys.argv[1]; \
-print('snapshots slimmed to', G.slim_snapshots(d, G.first_of_each_condition(G.load_goal_run(d)[1])), 'bytes')" \
+  python -c "import sys; from sweeps import sagg_reacher as s; print('slimmed to', s.slim(sys.argv[1]), 'bytes')" \
     /tmp/sagg_slim/$RUN 2>&1 | tee -a $OUT/log.txt
   tar czf $OUT/$RUN.tgz -C /tmp/sagg_slim $RUN
 fi

@@ -73,6 +73,20 @@ CLAIMS = (
 )
 
 
+ANALYSED = ("goal_reachable_frac", "competence", "eval_error", "eval_closest", "eval_success", "goal_leaves", "psi",
+            "range_proximal", "range_distal")
+"""The per-update columns of metrics.npz the analysis reads (the others: PPO's diagnostics and the loop's counters)."""
+
+
+def slim(run_dir: str) -> int:
+    """Shrink a run directory to what its analysis reads (metrics.npz's ANALYSED columns, the trees of each
+    condition's first learner), as the committed results keep it; the report and figures re-made from it are the
+    same. Returns the bytes of metrics.npz and the snapshots afterwards."""
+    size = GA.slim_metrics(run_dir, ANALYSED)
+    _, metrics, snaps = GA.load_goal_run(run_dir)
+    return size + (GA.slim_snapshots(run_dir, GA.first_of_each_condition(metrics)) if snaps else 0)
+
+
 def learners(base, seeds, config=None, options=None):
     return GA.sagg_learners(base, seeds, config, options, conditions=CONDITIONS)
 

@@ -435,3 +435,15 @@ def test_a_resumed_goal_run_saves_only_the_snapshots_after_its_last(tmp_path):
         np.savez(tmp_path / "snapshots" / f"tree_{u:06d}.npz", update=np.int64(u))
     np.savez(tmp_path / "snapshots" / "tree_001230.npz.tmp.npz", update=np.int64(1230))  # a save cut short
     assert GA.saved_marks(str(tmp_path), marks) == {250, 490, 740, 980}
+
+
+def test_slim_metrics_keeps_the_named_columns_and_every_per_learner_one(tmp_path):
+    from sra.analysis import goals as GA
+    np.savez(tmp_path / "metrics.npz", seed=np.arange(3), learner_steps=np.arange(5) * 10,
+             eval_success=np.ones((3, 5), np.float32), approx_kl=np.zeros((3, 5), np.float32))
+    with pytest.raises(ValueError, match=r"keep names columns metrics.npz lacks: nope; it has "):
+        GA.slim_metrics(str(tmp_path), ["eval_success", "nope"])
+    assert GA.slim_metrics(str(tmp_path), ["eval_success"]) > 0
+    with np.load(tmp_path / "metrics.npz") as data:
+        assert sorted(data.files) == ["eval_success", "learner_steps", "seed"]
+        np.testing.assert_array_equal(data["eval_success"], 1.0)

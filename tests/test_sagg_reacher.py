@@ -52,3 +52,20 @@ def test_report_states_learner_level_claims(run):
         assert re.search(r"\*\*(untested|held|not shown|reversed)\*\*", line), line
     assert "smoke test of the pipeline, not evidence either way" in report
     assert (out / "fig_eval_success.png").exists()
+
+
+def test_a_slimmed_run_reanalyses_to_the_same_report(run, tmp_path):
+    """`sagg_reacher.slim` (what the committed results keep: metrics.npz's ANALYSED columns, each condition's first
+    learner's trees) leaves all the analysis reads: a slimmed copy re-analyses to the same REPORT.md and figures."""
+    import shutil
+    out, m = run
+    copy = tmp_path / "run"
+    shutil.copytree(out, copy, ignore=shutil.ignore_patterns("checkpoints"))
+    assert sagg_reacher.slim(str(copy)) > 0
+    with np.load(copy / "metrics.npz") as data:
+        kept = {k for k in data.files if data[k].ndim == 2}
+    assert kept == set(sagg_reacher.ANALYSED) and len(m) > len(kept) + 10  # the PPO diagnostics are gone
+    sagg_reacher.analyse(str(copy))
+    assert (copy / "REPORT.md").read_text() == (out / "REPORT.md").read_text()
+    figures = sorted(p.name for p in out.glob("fig_*.png"))
+    assert figures and sorted(p.name for p in copy.glob("fig_*.png")) == figures

@@ -158,6 +158,21 @@ def slim_snapshots(run_dir: str, keep) -> int:
     return total
 
 
+def slim_metrics(run_dir: str, keep) -> int:
+    """Rewrite a run's metrics.npz with only the per-update columns `keep` (and every per-learner or per-update
+    array of one dimension: condition, seed, the learner steps, ...), compressed. Returns its bytes afterwards."""
+    path = os.path.join(run_dir, "metrics.npz")
+    with np.load(path) as data:
+        missing = sorted(set(keep) - set(data.files))
+        if missing:
+            raise ValueError(f"keep names columns metrics.npz lacks: {', '.join(missing)}; "
+                             f"it has {', '.join(data.files)}")
+        out = {k: data[k] for k in data.files if k in set(keep) or data[k].ndim < 2}
+    np.savez_compressed(path + ".tmp.npz", **out)
+    os.replace(path + ".tmp.npz", path)
+    return os.path.getsize(path)
+
+
 def first_of_each_condition(metrics) -> np.ndarray:
     """The learner index of each condition's first learner (what the studies' region figures draw)."""
     _, first = np.unique(np.asarray(metrics["condition"]), return_index=True)
