@@ -82,9 +82,7 @@ def slim(run_dir: str) -> int:
     """Shrink a run directory to what its analysis reads (metrics.npz's ANALYSED columns, the trees of each
     condition's first learner), as the committed results keep it; the report and figures re-made from it are the
     same. Returns the bytes of metrics.npz and the snapshots afterwards."""
-    size = GA.slim_metrics(run_dir, ANALYSED)
-    _, metrics, snaps = GA.load_goal_run(run_dir)
-    return size + (GA.slim_snapshots(run_dir, GA.first_of_each_condition(metrics)) if snaps else 0)
+    return GA.slim_metrics(run_dir, ANALYSED) + GA.slim_snapshots(run_dir, GA.first_of_each_condition(run_dir))
 
 
 def learners(base, seeds, config=None, options=None):

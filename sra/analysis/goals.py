@@ -127,7 +127,7 @@ def _widen(snap, n: int):
     kept = np.asarray(snap.pop(SLIM_KEY))
     out = {}
     for k, v in snap.items():
-        if v.ndim and v.shape[0] == kept.size and k != "test_goals":
+        if _per_learner(k, v, kept.size):
             fill = np.nan if v.dtype.kind == "f" else (False if v.dtype == bool else -1)
             full = np.full((n,) + v.shape[1:], fill, v.dtype)
             full[kept] = v
@@ -136,12 +136,21 @@ def _widen(snap, n: int):
     return out
 
 
+def _per_learner(key: str, value: np.ndarray, n: int) -> bool:
+    """Whether a snapshot's array has one row per learner of `n` (the held-out goals are shared by all)."""
+    return value.ndim > 0 and value.shape[0] == n and key != "test_goals"
+
+
+def _learner_count(run_dir: str) -> int:
+    with np.load(os.path.join(run_dir, "metrics.npz")) as data:
+        return len(data["seed"])
+
+
 def slim_snapshots(run_dir: str, keep) -> int:
     """Rewrite a run's tree snapshots to keep only the learners `keep` (indices), e.g. to commit a large run's
     results: the figures draw one learner a condition. Returns the bytes the snapshots take afterwards."""
     keep = np.unique(np.asarray(keep, np.int64))
-    _, metrics, _ = load_goal_run(run_dir)
-    n = len(metrics["seed"])
+    n = _learner_count(run_dir)
     if keep.size == 0 or keep[0] < 0 or keep[-1] >= n:
         raise ValueError(f"keep must be learner indices in 0..{n - 1}, got {keep.tolist()}")
     total = 0
@@ -150,7 +159,7 @@ def slim_snapshots(run_dir: str, keep) -> int:
             snap = {k: data[k] for k in data.files}
         if SLIM_KEY in snap:
             snap = _widen(snap, n)
-        slim = {k: (v[keep] if v.ndim and v.shape[0] == n and k != "test_goals" else v) for k, v in snap.items()}
+        slim = {k: (v[keep] if _per_learner(k, v, n) else v) for k, v in snap.items()}
         slim[SLIM_KEY] = keep
         np.savez_compressed(path + ".tmp.npz", **slim)
         os.replace(path + ".tmp.npz", path)
@@ -174,7 +183,11 @@ def slim_metrics(run_dir: str, keep) -> int:
 
 
 def first_of_each_condition(metrics) -> np.ndarray:
-    """The learner index of each condition's first learner (what the studies' region figures draw)."""
+    """The learner index of each condition's first learner (what the studies' region figures draw); `metrics` a
+    run's columns or its directory."""
+    if isinstance(metrics, (str, os.PathLike)):
+        with np.load(os.path.join(metrics, "metrics.npz")) as data:
+            metrics = {"condition": data["condition"]}
     _, first = np.unique(np.asarray(metrics["condition"]), return_index=True)
     return np.sort(first)
 
