@@ -1,6 +1,6 @@
 """The sagg_walker study (sweeps/sagg_walker.py): its learner table, its held-out goals, and one tiny run through
 `train.py --sweep sagg_walker` (4 conditions x 2 seeds x 2 updates of 2 envs x 16 primitives, one chunk per
-update) whose run directory and REPORT.md are checked against metrics.npz."""
+update, primitives of a quarter period) whose run directory and REPORT.md are checked against metrics.npz."""
 
 import json
 import re
@@ -20,6 +20,9 @@ pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled wit
 
 SEEDS = (0, 1)
 NAMES = ["SAGG-RIAC", "uniform", "fixed targets", "McSAGG"]
+SHORT_OMEGA = 8 * np.pi
+"""The smoke run's primitives last a quarter period (25 physics steps instead of 100): what this module checks is
+the study's plumbing, not what a 1-s gait reaches, and the period's physics steps were most of the run's time."""
 FIGURES = ("fig_reachable.png", "fig_eval_error.png", "fig_mcsagg.png", "fig_regions.png", "fig_maps.png")
 
 
@@ -28,7 +31,8 @@ def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("sagg_walker") / "run"
     rc = train_main("--sweep", "sagg_walker", "--seeds", ",".join(map(str, SEEDS)), "--steps", "64", "--preset",
                     "tiny", "--envs-per-learner", "2", "--rollout-length", "16", "--minibatch-size", "16",
-                    "--updates-per-chunk", "1", "--out", str(out), "--no-progress")
+                    "--updates-per-chunk", "1", "--env-set", f"omega={SHORT_OMEGA}", "--out", str(out),
+                    "--no-progress")
     assert rc == 0
     with np.load(out / "metrics.npz") as data:
         metrics = {k: data[k] for k in data.files}
