@@ -32,7 +32,7 @@ import numpy as np
 import pytest
 
 from cli_helpers import optimised_compile
-from golden.make_golden import CASES, run_case  # tests/golden (pytest puts tests/ on sys.path)
+from golden.make_golden import CASES, SEEDS, UPDATES, run_case  # tests/golden (pytest puts tests/ on sys.path)
 
 pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
 
@@ -67,10 +67,22 @@ def golden():
         return {k: npz[k] for k in npz.files}
 
 
+@pytest.fixture(scope="module")
+def runs():
+    """Each case's metrics, run once in this module (the walker's also serve its training-loop test below)."""
+    cache = {}
+
+    def get(case):
+        if case not in cache:
+            with optimised_compile() if case in OPTIMISED else contextlib.nullcontext():
+                cache[case] = run_case(case)
+        return cache[case]
+    return get
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_first_updates_match_the_recorded_run(golden, case):
-    with optimised_compile() if case in OPTIMISED else contextlib.nullcontext():
-        got = run_case(case)
+def test_first_updates_match_the_recorded_run(golden, runs, case):
+    got = runs(case)
     want = {k.split("/", 1)[1]: v for k, v in golden.items() if k.startswith(case + "/")}
     assert want, f"no golden data for {case}"
     compared = 0
@@ -92,3 +104,21 @@ def test_first_updates_match_the_recorded_run(golden, case):
     for key in ("return", "policy_loss", "value_loss", "learner_steps"):
         assert key in got, key
     assert compared >= 15
+
+
+def test_the_walker_trains_through_falls_and_time_limits(runs):
+    """The joint walker in the training loop (the golden case: 2 learners, 4 updates of 4 envs x 32 decisions,
+    episodes of at most 40 decisions): every env ends at least 3 episodes in its 128 decisions (falls end them
+    sooner), auto-reset never misses, and the losses and the env's values stay finite (an update in which no episode
+    ended reports NaN per-episode means: none ends in the first 32 decisions unless the walker falls)."""
+    from sra.config import preset
+    m = runs("walker")
+    cfg, _ = preset("tiny")
+    assert m["policy_loss"].shape == (len(SEEDS), UPDATES)
+    assert np.all(m["episodes"].sum(axis=1) >= 3 * cfg.num_envs) and np.all(m["reset_misses"] == 0)
+    ended = m["episodes"] > 0
+    for k in ("return", "distance_moved"):  # per-episode means: NaN exactly in an update where none ended
+        np.testing.assert_array_equal(np.isfinite(m[k]), ended, err_msg=k)
+    for k in ("policy_loss", "value_loss", "reward_per_step"):
+        assert np.all(np.isfinite(m[k])), k
+    assert np.all(m["nonfinite_env"] == 0)

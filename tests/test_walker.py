@@ -12,7 +12,6 @@ import pytest
 import sra.envs as envs
 from sra import goals as G
 from sra.envs.base import LOOP
-from sra import sweep
 from sra.config import preset
 from sra.envs.walker import heading, wrap_angle
 from cli_helpers import train_main
@@ -279,10 +278,11 @@ def test_presets_and_goal_mode_checks():
 
 # ---------------------------------------------------------------------------------------------- the loop
 def test_train_py_walker_primitives_sagg_end_to_end(tmp_path, capsys):
-    """`python train.py --env walker_primitives --goals sagg --preset tiny`: 4 updates of 4 envs x 32 periods."""
+    """`python train.py --env walker_primitives --goals sagg --preset tiny`: 4 updates of 4 envs x 32 periods (of
+    a quarter of the default period: the loop's bookkeeping is checked here, the gait's physics above)."""
     out = tmp_path / "run"
     rc = train_main("--env", "walker_primitives", "--goals", "sagg", "--preset", "tiny", "--out", str(out),
-                    "--no-progress")
+                    "--env-set", f"omega={8 * np.pi}", "--no-progress")
     assert rc == 0, capsys.readouterr().err[-2000:]
     assert "goals within reach" in capsys.readouterr().out
     cfg, _ = preset("tiny", env="walker_primitives", goals="sagg")
@@ -299,18 +299,6 @@ def test_train_py_walker_primitives_sagg_end_to_end(tmp_path, capsys):
     assert m["goal_leaves"][0, -1] > 1  # the tiny tree (g_max 10) has split
     for k in ("policy_loss", "value_loss", "policy_entropy", "distance_moved"):
         assert np.all(np.isfinite(m[k])), k
-
-
-def test_training_loop_walker_joint_actions():
-    cfg, h = preset("tiny", env="walker", env_overrides=(("episode_length", 16),))
-    res = sweep.run(cfg, sweep.grid(h, seeds=[0]), None, progress=False)
-    m = res.metrics
-    assert m["policy_loss"].shape == (1, cfg.num_updates)
-    # Falls end episodes early, so at least the 2 time limits per env of each 32-decision rollout finish.
-    assert np.all(m["episodes"] >= 2 * cfg.num_envs) and np.all(m["reset_misses"] == 0)
-    for k in ("return", "distance_moved", "policy_loss", "value_loss", "reward_per_step"):
-        assert np.all(np.isfinite(m[k])), k
-    assert np.all(m["nonfinite_env"] == 0)
 
 
 def test_evaluation_reads_the_walkers_outcome(prim):
