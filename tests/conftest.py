@@ -16,7 +16,8 @@ again, while the training-heavy tests run as fast (level 0 made them much slower
 golden runs stay within their tolerances); programs users compile keep XLA's defaults. `XLA_FLAGS` naming either
 setting wins; subprocesses inherit both. The flags are probed once in a subprocess first (an XLA that no longer knows
 a flag aborts the process) and one it does not know is left out (jax 0.11's XLA has only the fusion emitters:
-there the suite runs at level 1 with them).
+there the suite runs at level 1 with them). Programs carry no Python source locations (`NO_LOCATIONS`): XLA gets
+smaller modules to compile, with the same results.
 
 A module marked `pytestmark = pytest.mark.quick_compile` compiles with most of XLA's optimisations off
 (`jax_disable_most_optimizations`: LLVM -O0 without its expensive passes), it and the subprocesses it starts: for the
@@ -25,7 +26,8 @@ nearly all of their time and -O0 cuts it by a third to a half; the training-heav
 -O0's slower code would cost more than it saves. Only float rounding can change (a module compares its programs with
 each other, compiled alike, or with references within tolerances). A claim that holds of optimised programs only (a
 switch at its neutral value compiles to the program without it, bit for bit) compiles what it compares inside
-`cli_helpers.optimised_compile()`.
+`cli_helpers.optimised_compile()`. `SRA_TEST_NO_QUICK=1` ignores the marker (every module at level 1), to measure
+whether a module still gains from it.
 """
 
 import gc
@@ -37,6 +39,11 @@ import tempfile
 import pytest
 
 TEST_XLA_FLAGS = ("--xla_backend_optimization_level=1", "--xla_cpu_use_fusion_emitters=false")
+
+
+NO_LOCATIONS = {"JAX_TRACEBACK_IN_LOCATIONS_LIMIT": "0", "JAX_INCLUDE_FULL_TRACEBACKS_IN_LOCATIONS": "false"}
+"""No Python source locations in the programs handed to XLA (only debugging metadata: the outputs are bit for bit the
+same): lowering and compiling a `tiny` chunk costs 6-12 % less process CPU without them."""
 
 
 def _xla_knows(flags: str) -> bool:
@@ -64,6 +71,8 @@ def _add_test_xla_flags() -> None:
 
 os.environ["SRA_COMPILE_CACHE"] = ""
 _add_test_xla_flags()
+for _name, _value in NO_LOCATIONS.items():  # before jax is imported here, in the workers and in the subprocesses
+    os.environ.setdefault(_name, _value)
 if os.environ.get("SRA_TEST_JAX_CACHE") == "1":
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="sra-test-jax-cache-"))
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
@@ -96,7 +105,7 @@ def _quick_compile(request):
     """In a module marked quick_compile: `jax_disable_most_optimizations` on for its programs and, through the
     environment, for the processes it starts; restored after the module (whose programs `_drop_compiled_programs`
     then forgets, so none compiled this way is reused by another module)."""
-    if request.node.get_closest_marker(QUICK_COMPILE) is None:
+    if request.node.get_closest_marker(QUICK_COMPILE) is None or os.environ.get("SRA_TEST_NO_QUICK") == "1":
         yield
         return
     from cli_helpers import most_optimisations_off
