@@ -27,9 +27,16 @@ def fns(env):
 
 
 @pytest.fixture(scope="module")
+def with_qpos(env):
+    """The arm moved to (qpos, qvel), compiled once for the module (each eager call dispatches MJX's kinematics op
+    by op)."""
+    return jax.jit(env.with_qpos)
+
+
+@pytest.fixture(scope="module")
 def batched(env):
     w = wrap_for_training(env, 64)
-    return w, jax.jit(w.reset), jax.jit(w.step)
+    return w, jax.jit(w.reset)
 
 
 def _ik(env, point):
@@ -50,9 +57,9 @@ def _ik(env, point):
 
 # ---------------------------------------------------------------------------------------------- shapes
 def test_vmapped_reset_step_shapes_and_dtypes(batched):
-    w, reset, step = batched
+    w, reset = batched
     s0 = reset(jax.random.PRNGKey(0))
-    s1 = step(s0, jnp.zeros((64, 4)))
+    s1 = jax.eval_shape(w.step, s0, jnp.zeros((64, 4)))  # shapes and dtypes only: `rolled` compiles the step
     assert s0.obs.shape == (64, 37) and s1.obs.shape == (64, 37)
     assert w.observation_size == 37 and w.action_size == 4
     # Every leaf keeps its shape and dtype from reset to step (a changed dtype retraces a scan or breaks it).
@@ -78,7 +85,7 @@ def test_observation_layout_at_reset(env, fns):
     np.testing.assert_allclose(np.linalg.norm(env.target_positions(), axis=1), math.hypot(8, 8), rtol=1e-6)
 
 
-def test_body_velocities_match_mujoco(env):
+def test_body_velocities_match_mujoco(env, fns, with_qpos):
     """The observation's angular and centre-of-mass velocities equal MuJoCo's own (mj_objectVelocity)."""
     m = env.mj_model
     d = mujoco.MjData(m)
@@ -86,8 +93,7 @@ def test_body_velocities_match_mujoco(env):
     d.qpos[:] = rng.uniform(-1.5, 1.5, 4)
     d.qvel[:] = rng.uniform(-3, 3, 4)
     mujoco.mj_forward(m, d)
-    s = env.reset(jax.random.PRNGKey(0))
-    s = env.with_qpos(s, d.qpos, d.qvel)
+    s = with_qpos(fns[0](jax.random.PRNGKey(0)), d.qpos, d.qvel)
     o = np.asarray(s.obs)
     for body, base in (("upper_arm", 0), ("forearm", 13)):
         res = np.zeros(6)
@@ -98,21 +104,29 @@ def test_body_velocities_match_mujoco(env):
 
 
 # ---------------------------------------------------------------------------------------------- physics
-def test_no_nan_over_1000_random_decisions(batched):
-    w, reset, _ = batched
+@pytest.fixture(scope="module")
+def rolled(batched):
+    """One episode of the 64 batched envs under random actions (1000 decisions, one compiled scan): what the
+    physics, time-limit and episode-statistics tests read."""
+    w, reset = batched
 
     @jax.jit
     def roll(state, key):
         def body(s, k):
             s = w.step(s, jax.random.uniform(k, (64, 4), minval=-1.0, maxval=1.0))
-            return s, (jnp.isfinite(s.obs).all(), s.metrics["nonfinite"].sum(), s.done.sum())
+            return s, (jnp.isfinite(s.obs).all(), s.done, s.info["truncation"], s.reward, s.metrics)
         return jax.lax.scan(body, state, jax.random.split(key, 1000))
 
-    _, (finite, nonfinite, done) = roll(reset(jax.random.PRNGKey(1)), jax.random.PRNGKey(2))
+    _, out = jax.device_get(roll(reset(jax.random.PRNGKey(1)), jax.random.PRNGKey(2)))
+    return out
+
+
+def test_no_nan_over_1000_random_decisions(rolled):
+    finite, done, _, _, metrics = rolled
     assert bool(finite.all())
-    assert float(nonfinite.sum()) == 0.0
+    assert float(metrics["nonfinite"].sum()) == 0.0
     # Only the time limit ends episodes: all 64 at decision 1000, none before.
-    assert float(done[:-1].sum()) == 0.0 and float(done[-1]) == 64.0
+    assert float(done[:-1].sum()) == 0.0 and float(done[-1].sum()) == 64.0
 
 
 def test_torque_is_world_frame_body_torque(env, fns):
@@ -131,17 +145,17 @@ def test_torque_is_world_frame_body_torque(env, fns):
 
 
 # ---------------------------------------------------------------------------------------------- reward
-def _on_target(env, reset, n, key=0):
+def _on_target(env, reset, with_qpos, n, key=0):
     s = reset(jax.random.PRNGKey(key))
     q = _ik(env, env.target_positions()[int(s.info["active"])])
-    s = env.with_qpos(s, q)
+    s = with_qpos(s, q, np.zeros(4))
     return s.replace(info=dict(s.info, n=jnp.int32(n), **{LOOP: dict(s.info[LOOP], penalty_coef=jnp.float32(0.0))}))
 
 
 @pytest.mark.parametrize("n,expected", [(0, 1.0), (10, 0.995 ** 10), (71, 0.995 ** 71), (72, 0.7), (300, 0.7)])
-def test_touch_reward_decays_to_floor(env, fns, n, expected):
+def test_touch_reward_decays_to_floor(env, fns, with_qpos, n, expected):
     reset, step = fns
-    s = step(_on_target(env, reset, n), jnp.zeros(4))
+    s = step(_on_target(env, reset, with_qpos, n), jnp.zeros(4))
     assert float(s.metrics["touched"]) == 1.0
     assert float(s.reward) == pytest.approx(expected, rel=1e-5)
     assert float(s.metrics["response_time"]) == n + 1
@@ -149,12 +163,12 @@ def test_touch_reward_decays_to_floor(env, fns, n, expected):
 
 
 @pytest.mark.parametrize("isi", [250, 42, 8])
-def test_isi_lasts_its_configured_length(env, fns, isi):
+def test_isi_lasts_its_configured_length(env, fns, with_qpos, isi):
     """Each ISI through the module's one compiled step: the env reads its ISI from the state's traced parameters
     (`with_params`; without them, the config's value), so a configured and a traced ISI are the same program."""
     from sra.envs.reacher import encode_params
     reset, step = fns
-    s = _on_target(env, lambda key: env.with_params(reset(key), encode_params({"isi": isi})), 0)
+    s = _on_target(env, lambda key: env.with_params(reset(key), encode_params({"isi": isi})), with_qpos, 0)
     s = step(s, jnp.zeros(4))
     isi_decisions = envs.make("sequential_reacher", isi=isi).config.isi_decisions  # ceil(isi / 4 substeps)
     touched_target = int(s.info["active"])
@@ -193,19 +207,11 @@ def test_penalty_equals_coefficient_times_displacement(env, fns):
     assert charged == pytest.approx({"realtime": 1.0, "paper": 4.0, "unity": 4.0}, rel=1e-4)
 
 
-def test_truncation_at_decision_1000(env, fns):
-    reset, _ = fns
-
-    @jax.jit
-    def roll(s):
-        def body(s, _):
-            s = env.step(s, jnp.zeros(4))
-            return s, (s.done, s.info["truncation"])
-        return jax.lax.scan(body, s, None, length=1000)
-
-    _, (done, trunc) = roll(reset(jax.random.PRNGKey(0)))
-    assert float(done[:999].sum()) == 0.0 and float(done[999]) == 1.0
-    assert float(trunc[999]) == 1.0  # brax: done with truncation=1 bootstraps, it is not a terminal state
+def test_truncation_at_decision_1000(rolled):
+    _, done, trunc, _, _ = rolled
+    assert float(done[:999].sum()) == 0.0 and bool(done[999].all())
+    assert bool(trunc[999].all()) and float(trunc[:999].sum()) == 0.0  # brax: done with truncation=1 bootstraps,
+    # it is not a terminal state
 
 
 # ---------------------------------------------------------------------------------------------- sequences
@@ -252,10 +258,16 @@ def test_deterministic_sequence_repeats():
     del start
 
 
-def test_autoreset_redraws_target_sequences():
-    env = envs.make("sequential_reacher", episode_length=3)
-    w = wrap_for_training(env, 4)
-    reset, step = jax.jit(w.reset), jax.jit(w.step)
+@pytest.fixture(scope="module")
+def short_episodes():
+    """4 envs whose episodes last 3 decisions, batched and auto-reset as the training loop steps them (one compiled
+    step for both auto-reset tests)."""
+    w = wrap_for_training(envs.make("sequential_reacher", episode_length=3), 4)
+    return jax.jit(w.reset), jax.jit(w.step)
+
+
+def test_autoreset_redraws_target_sequences(short_episodes):
+    reset, step = short_episodes
     s = reset(jax.random.PRNGKey(0))
     firsts = [np.asarray(s.info["active"])]
     for _ in range(3 * 12):
@@ -270,37 +282,29 @@ def test_autoreset_redraws_target_sequences():
     assert all(len(set(firsts[:, e])) > 1 for e in range(4))
 
 
-def test_autoreset_keeps_penalty_coefficient():
-    env = envs.make("sequential_reacher", episode_length=2)
-    w = wrap_for_training(env, 2)
-    s = jax.jit(w.reset)(jax.random.PRNGKey(0))
-    s = s.replace(info=dict(s.info, **{LOOP: dict(s.info[LOOP], penalty_coef=jnp.array([0.5, 0.0], jnp.float32))}))
-    step = jax.jit(w.step)
-    for _ in range(2):
-        s = step(s, jnp.zeros((2, 4)))
+def test_autoreset_keeps_penalty_coefficient(short_episodes):
+    reset, step = short_episodes
+    s = reset(jax.random.PRNGKey(0))
+    coef = jnp.array([0.5, 0.0, 0.25, 1.0], jnp.float32)
+    s = s.replace(info=dict(s.info, **{LOOP: dict(s.info[LOOP], penalty_coef=coef)}))
+    for _ in range(3):
+        s = step(s, jnp.zeros((4, 4)))
     assert bool(s.done.all())
-    np.testing.assert_allclose(s.info[LOOP]["penalty_coef"], [0.5, 0.0])
+    np.testing.assert_allclose(s.info[LOOP]["penalty_coef"], coef)
 
 
-def test_episode_statistics(env):
-    w = wrap_for_training(envs.make("sequential_reacher", episode_length=50), 3)
-
-    @jax.jit
-    def roll(s, key):
-        def body(s, k):
-            s = w.step(s, jax.random.uniform(k, (3, 4), minval=-1.0, maxval=1.0))
-            return s, (s.reward, s.metrics)
-        return jax.lax.scan(body, s, jax.random.split(key, 50))
-
-    s, (rewards, m) = roll(w.reset(jax.random.PRNGKey(0)), jax.random.PRNGKey(1))
-    last = {k: np.asarray(v[-1]) for k, v in m.items()}
-    np.testing.assert_allclose(last["ep_return"], np.asarray(rewards).sum(0), rtol=1e-5)
-    np.testing.assert_allclose(last["ep_touches"], np.asarray(m["touched"]).sum(0))
-    np.testing.assert_allclose(last["ep_distance_moved"], np.asarray(m["displacement"]).mean(0), rtol=1e-5)
-    np.testing.assert_allclose(last["ep_distance_to_optimal"], np.asarray(m["dist_optimal"]).mean(0), rtol=1e-5)
-    isi = np.asarray(m["isi"])
-    want = (np.asarray(m["dist_optimal"]) * isi).sum(0) / np.maximum(isi.sum(0), 1)
+def test_episode_statistics(rolled, env):
+    """The episode statistics at the end of the 1000-decision episode against the per-decision values."""
+    _, done, _, rewards, m = rolled
+    last = {k: v[-1] for k, v in m.items()}
+    np.testing.assert_allclose(last["ep_return"], rewards.sum(0), rtol=1e-5)
+    np.testing.assert_allclose(last["ep_touches"], m["touched"].sum(0))
+    np.testing.assert_allclose(last["ep_distance_moved"], m["displacement"].mean(0), rtol=1e-5)
+    np.testing.assert_allclose(last["ep_distance_to_optimal"], m["dist_optimal"].mean(0), rtol=1e-5)
+    isi = m["isi"]
+    want = (m["dist_optimal"] * isi).sum(0) / np.maximum(isi.sum(0), 1)
     np.testing.assert_allclose(last["ep_isi_distance_to_optimal"], want, rtol=1e-5)
+    assert m["touched"].sum() > 0 and isi.sum() > 0  # random arms touch now and then: the ISI terms are exercised
     assert {f"ep_{s.name}" for s in episode_stats_of(env)} <= set(last)
 
 
