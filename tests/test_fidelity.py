@@ -78,18 +78,26 @@ def test_carried_isi_blocks_touches_then_the_next_target_appears():
 
 # --------------------------------------------------------------------------------------------- hand obs
 def test_constant_hand_observation_is_the_forearm_frame_offset():
-    true_env = envs.make("sequential_reacher", "paper")
-    const_env = envs.make("sequential_reacher", "unity")
+    """`paper` (the true hand) and `unity` (the constant hand) differ only in traced fields: both through one
+    compiled step, unity's values installed as a learner's (test_a_learner_with_traced_env_fields_equals_the_static_program
+    holds traced fields to the static config)."""
+    from sra.envs.reacher import TRACED_PARAMS, encode_params
+    env = envs.make("sequential_reacher", "paper")
+    unity = dataclasses.asdict(envs.make_config("sequential_reacher", "unity"))
+    assert unity["hand_obs"] == "constant" and env.config.hand_obs == "true"
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
     action = jnp.asarray([0.9, -0.4, 0.6, 0.8])
-    for e in (true_env, const_env):
-        s, step = e.reset(jax.random.PRNGKey(0)), jax.jit(e.step)  # one jit per env, not per step
+    for constant in (False, True):
+        s = reset(jax.random.PRNGKey(0))
+        if constant:
+            s = env.with_params(s, encode_params({k: unity[k] for k in TRACED_PARAMS}))
         for _ in range(5):
             s = step(s, action)
-        hand = np.asarray(e.hand_position(s))
-        if e is true_env:
+        hand = np.asarray(env.hand_position(s))
+        if not constant:
             np.testing.assert_allclose(np.asarray(s.obs[29:32]), hand, atol=1e-6)
         else:
-            local = np.asarray(e.mj_model.site_pos[e.mj_model.site("hand").id])
+            local = np.asarray(env.mj_model.site_pos[env.mj_model.site("hand").id])
             np.testing.assert_allclose(np.asarray(s.obs[29:32]), local, atol=1e-6)
             assert np.linalg.norm(hand - local) > 1.0  # the arm moved, the observation did not
 
