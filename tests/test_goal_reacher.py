@@ -64,7 +64,8 @@ def test_goal_comes_from_goal_pending_and_stays_in_the_box(stack):
     nxt = np.asarray(s.info["goal"])
     assert np.all((nxt >= lo) & (nxt <= hi)) and not np.allclose(nxt, expected)
     # Many resets: every goal inside the box, and some beyond reach (the box includes unreachable space).
-    goals = np.asarray(jax.vmap(lambda k: env.reset(k).info["goal"])(jax.random.split(jax.random.PRNGKey(1), 2000)))
+    goals = np.asarray(jax.jit(jax.vmap(lambda k: env.reset(k).info["goal"]))(
+        jax.random.split(jax.random.PRNGKey(1), 2000)))
     assert np.all((goals >= lo) & (goals <= hi))
     frac = np.mean(np.linalg.norm(goals, axis=1) <= env.reach)
     assert 0.2 < frac < 0.35 and env.reach == pytest.approx(13.02)
@@ -239,7 +240,7 @@ def test_evaluation_counts_a_goal_at_the_hand_as_success(run2):
     from sra.sweep import compile_programs
     programs = compile_programs(cfg, 2)
     env = envs.make("goal_reacher", episode_length=8)
-    rest = np.asarray(env.achieved(env.reset(jax.random.PRNGKey(0))))
+    rest = np.asarray(env.achieved(jax.jit(env.reset)(jax.random.PRNGKey(0))))
     far = np.array([0.0, 0.0, 3.9], np.float32)  # above the shoulder: no policy gets there from rest in 8 decisions
     hyper = jax.device_put(res.learners.hyper, programs.sharding)
     ev = jax.device_get(programs.evaluate(res.state, hyper, jnp.asarray(np.stack([rest, far]))))
@@ -286,18 +287,18 @@ def test_reward_terms_on_a_hand_made_state():
     """touch_reward once, near_reward on every decision within the radius, dense distance, each its own field."""
     env = envs.make("goal_reacher", episode_length=10, touch_reward=1.0, near_reward=0.25, distance_coef=0.1,
                     move_penalty=0.0)
-    s = env.reset(jax.random.PRNGKey(0))
+    with_goal, step = jax.jit(env.with_goal), jax.jit(env.step)  # compiled: eager MJX dispatches op by op
+    s = jax.jit(env.reset)(jax.random.PRNGKey(0))
     hand = np.asarray(s.info["hand"])
     goal = hand + np.array([0.0, 0.5, 0.0], np.float32)   # within the touch radius (2.0) of the resting hand
-    s = env.with_goal(s, jnp.asarray(goal))
-    step = jax.jit(env.step)
+    s = with_goal(s, jnp.asarray(goal))
     s1 = step(s, jnp.zeros(4))
     d1 = float(np.linalg.norm(np.asarray(s1.info["hand"]) - goal))
     np.testing.assert_allclose(float(s1.reward), 1.0 + 0.25 - 0.1 * d1, rtol=1e-5)
     s2 = step(s1, jnp.zeros(4))  # still near, already touched: no second bonus
     d2 = float(np.linalg.norm(np.asarray(s2.info["hand"]) - goal))
     np.testing.assert_allclose(float(s2.reward), 0.25 - 0.1 * d2, rtol=1e-5)
-    far = env.with_goal(s2, jnp.asarray([0.0, 0.0, 3.0]))
+    far = with_goal(s2, jnp.asarray([0.0, 0.0, 3.0]))
     s3 = step(far, jnp.zeros(4))
     d3 = float(np.linalg.norm(np.asarray(s3.info["hand"]) - np.array([0.0, 0.0, 3.0])))
     np.testing.assert_allclose(float(s3.reward), -0.1 * d3, rtol=1e-5)
@@ -312,14 +313,15 @@ def test_hand_velocity_observation_on_a_hand_made_state():
     plain = envs.make("goal_reacher")
     assert env.observation_size == 38 and plain.observation_size == 35
     qpos, qvel = np.array([0.3, -0.4, 0.8, 0.2]), np.array([0.7, -1.1, 0.5, 1.3])
-    s = env.with_qpos(env.reset(jax.random.PRNGKey(0)), qpos, qvel)
+    moved = jax.jit(env.with_qpos)  # compiled: eager MJX kinematics dispatches op by op
+    s = moved(jax.jit(env.reset)(jax.random.PRNGKey(0)), qpos, qvel)
     eps = 1e-3
-    ahead = env.with_qpos(s, qpos + eps * qvel, qvel)
+    ahead = moved(s, qpos + eps * qvel, qvel)
     numeric = (np.asarray(env.hand_position(ahead)) - np.asarray(env.hand_position(s))) / eps
     got = np.asarray(s.obs[35:38])
     np.testing.assert_allclose(got, numeric, rtol=2e-2, atol=2e-2)
     assert np.linalg.norm(got) > 1.0  # a real velocity, not zeros
-    p = plain.with_qpos(plain.reset(jax.random.PRNGKey(0)), qpos, qvel)
+    p = jax.jit(plain.with_qpos)(jax.jit(plain.reset)(jax.random.PRNGKey(0)), qpos, qvel)
     np.testing.assert_allclose(np.asarray(s.obs[:35]), np.asarray(p.obs), rtol=1e-6, atol=1e-6)
 
 
