@@ -58,13 +58,19 @@ def on():
 
 
 @pytest.fixture(scope="module")
+def reset_on(on):
+    """The penalised walker's reset, compiled (eager, MJX's walker reset dispatches op by op for ~10 s)."""
+    return jax.jit(on[0].reset)
+
+
+@pytest.fixture(scope="module")
 def off():
     return envs.make("walker", episode_length=EPISODE)
 
 
-def _made_state(env, coef: float):
+def _made_state(reset, coef: float):
     """A hand-made state: the rest posture with the joints swinging (±2 rad/s, alternating) and penalty_coef."""
-    s = env.reset(jax.random.PRNGKey(3))
+    s = reset(jax.random.PRNGKey(3))
     data = s.pipeline_state
     qvel = data.qvel.at[6:].set(jnp.asarray([2.0, -2.0] * 4, jnp.float32))
     loop = dict(s.info[LOOP], penalty_coef=jnp.float32(coef))
@@ -74,7 +80,7 @@ def _made_state(env, coef: float):
 ACTION = jnp.asarray([1.0, -1.0, 0.5, 1.0, -0.7, 0.2, -1.0, 0.9], jnp.float32)
 
 
-def test_energy_by_hand_and_the_penalty_sign_and_coefficient(on):
+def test_energy_by_hand_and_the_penalty_sign_and_coefficient(on, reset_on):
     env, step = on
     m = env.mj_model
     kp, kv = m.actuator_gainprm[:, 0], -m.actuator_biasprm[:, 2]
@@ -82,7 +88,7 @@ def test_energy_by_hand_and_the_penalty_sign_and_coefficient(on):
     np.testing.assert_allclose(kp, 60.0)  # the servos of xmls/walker.xml
     np.testing.assert_allclose(kv, 2.0)
     np.testing.assert_allclose(limit, 15.0)
-    s0, s5 = _made_state(env, 0.0), _made_state(env, 0.5)
+    s0, s5 = _made_state(reset_on, 0.0), _made_state(reset_on, 0.5)
     a, b = step(s0, ACTION), step(s5, ACTION)
     energy = float(a.metrics["energy"])
     # By hand, on CPU MuJoCo: servo torque tau = clip(kp (target - q) - kv qdot, ±15) and power |tau qdot| at each
@@ -111,22 +117,22 @@ def test_energy_by_hand_and_the_penalty_sign_and_coefficient(on):
     np.testing.assert_allclose(float(a.reward), own, rtol=1e-5, atol=1e-6)
 
 
-def test_energy_is_zero_without_torque_and_nonnegative(on):
+def test_energy_is_zero_without_torque_and_nonnegative(on, reset_on):
     env, step = on
     # A torque-free copy of the model: the joints still move (they swing and sag) but no actuator works.
     free = env.mjx_model.replace(actuator_gainprm=jnp.zeros_like(env.mjx_model.actuator_gainprm),
                                  actuator_biasprm=jnp.zeros_like(env.mjx_model.actuator_biasprm))
-    after = step(_made_state(env, 0.5), ACTION, free)
+    after = step(_made_state(reset_on, 0.5), ACTION, free)
     assert float(after.metrics["energy"]) == 0.0
     assert float(after.metrics["penalty"]) == 0.0
     assert np.abs(np.asarray(after.pipeline_state.qvel[6:])).max() > 0.1  # it did move
     # With torque the energy is >= 0 whatever the action (absolute work: braking costs too).
-    s = _made_state(env, 0.0)
+    s = _made_state(reset_on, 0.0)
     for u in (-ACTION, jnp.zeros(8), jnp.ones(8)):
         assert float(step(s, u).metrics["energy"]) >= 0.0
 
 
-def test_field_off_is_the_walker_without_it(on, off):
+def test_field_off_is_the_walker_without_it(on, off, reset_on):
     env_on, env_off = on[0], off
     plain = envs.make("walker", episode_length=EPISODE, energy_penalty=False)
     for env in (env_off, plain):  # off: the declarations of the walker before the field existed
@@ -140,7 +146,7 @@ def test_field_off_is_the_walker_without_it(on, off):
     assert [type(c) for c in curricula_for(_config(), env_on, 1, None)] == [PenaltyOnset]
     # Bitwise: with the coefficient at its default 0 the penalised walker is the plain one, decision after decision
     # (steps of their own, compiled with XLA's optimisations on: a claim about optimised programs).
-    s_on, s_off = env_on.reset(jax.random.PRNGKey(5)), env_off.reset(jax.random.PRNGKey(5))
+    s_on, s_off = reset_on(jax.random.PRNGKey(5)), jax.jit(env_off.reset)(jax.random.PRNGKey(5))
     np.testing.assert_array_equal(np.asarray(s_on.obs), np.asarray(s_off.obs))
     step_on, step_off = _stepper(env_on), _stepper(env_off)
     with optimised_compile():  # the first decision compiles both steps
@@ -154,11 +160,11 @@ def test_field_off_is_the_walker_without_it(on, off):
     assert plain.config == env_off.config  # naming the field False is building the walker without it
 
 
-def test_the_env_contract_with_the_field_on(on):
+def test_the_env_contract_with_the_field_on(on, reset_on):
     """What tests/test_env_contract.py checks of registered envs (which run with the field off), for the field on:
     reset and step states share one structure, the loop input survives a step, the declared signals are there."""
     env, step = on
-    s0 = env.reset(jax.random.PRNGKey(7))
+    s0 = reset_on(jax.random.PRNGKey(7))
     s1 = step(s0, ACTION)
     leaves = lambda s: jax.tree.leaves(jax.tree.map(lambda x: (jnp.shape(x), jnp.result_type(x)), s))  # noqa: E731
     assert jax.tree.structure(s0) == jax.tree.structure(s1) and leaves(s0) == leaves(s1)

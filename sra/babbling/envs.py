@@ -172,7 +172,8 @@ class WalkerOutcome:
         if self.env is None:
             from sra.envs.walker import WalkerPrimitives, WalkerPrimitivesConfig
             object.__setattr__(self, "env", WalkerPrimitives(WalkerPrimitivesConfig()))
-        object.__setattr__(self, "_rest", self.env.reset(jax.random.PRNGKey(0)))
+        # Compiled, not eager: the walker's reset dispatched op by op takes ~10 s on a CPU, compiled ~2 s.
+        object.__setattr__(self, "_rest", jax.jit(self.env.reset)(jax.random.PRNGKey(0)))
 
     @property
     def m_dim(self) -> int:

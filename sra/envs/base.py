@@ -347,7 +347,8 @@ class GoalTask(MjxTask):
         `seed`, so they are fixed and independent of every training key (a training draw equals one with
         probability 0)."""
         rng = np.random.default_rng(seed)
-        start = np.asarray(self.achieved(self.reset(jax.random.PRNGKey(0))), np.float64)
+        start = np.asarray(self.achieved(jax.jit(self.reset)(jax.random.PRNGKey(0))), np.float64)  # compiled:
+        # an eager MJX reset dispatches op by op (the arm's ~3x slower, the walker's ~4x)
         out = np.zeros((0, self.goal_dim), np.float32)
         while len(out) < n:
             g = self.goal_lower + rng.random((8 * n, self.goal_dim)) * (self.goal_upper - self.goal_lower)
