@@ -112,6 +112,24 @@ def test_run_directory_metrics_and_snapshots(run):
             np.testing.assert_array_equal(leaves, m["goal_leaves"][:, col])
 
 
+def test_the_loops_goal_bookkeeping_on_the_walker(run):
+    """The goal-conditioned loop's bookkeeping on the primitive walker, through `train.py` (one attempt and one
+    episode per decision, every outcome reaching the sampler, the reward the competence), on this module's run."""
+    _, spec, m = run
+    config = Config.from_json(spec["config"])
+    per_update = config.num_envs * config.rollout_length
+    np.testing.assert_array_equal(m["attempts"], per_update)
+    np.testing.assert_array_equal(m["episodes"], per_update)
+    np.testing.assert_array_equal(m["goal_points"], np.cumsum(m["attempts"], axis=1))
+    assert np.all(m["attempts_dropped"] == 0) and np.all(m["reset_misses"] == 0) and np.all(m["nonfinite_env"] == 0)
+    assert np.all((m["competence"] >= -1) & (m["competence"] <= 0))
+    np.testing.assert_allclose(m["return"], m["competence"], rtol=1e-5)  # the reward is the competence
+    drawn = m["condition"] != 2  # fixed targets all lie within reach
+    assert np.all((m["goal_reachable_frac"][drawn] > 0) & (m["goal_reachable_frac"][drawn] < 1))
+    for k in ("policy_loss", "value_loss", "policy_entropy", "distance_moved"):
+        assert np.all(np.isfinite(m[k])), k
+
+
 def _row(report, name):
     line = next(ln for ln in report.splitlines() if ln.startswith(f"| {name} |"))
     return [c.strip() for c in line.strip("|").split("|")]

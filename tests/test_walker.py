@@ -1,7 +1,9 @@
-"""The quadruped: both envs' physics and contracts, and both in the training loop (train.py included).
+"""The quadruped: both envs' physics and contracts, and the goal evaluation on the primitive walker's outcome.
 
-Compiles: one vmapped reset/step pair per env (B envs each) and one tiny training program per env. An MJX step
-of this model takes ~10 s to compile on CPU, so every test of an env shares its fixture's pair."""
+Compiles: one vmapped reset/step pair per env (B envs each). An MJX step of this model takes ~10 s to compile on
+CPU, so every test of an env shares its fixture's pair. Training runs of both envs are checked elsewhere, on runs
+those modules make anyway: the joint walker through falls and time limits in test_golden, the primitive walker's
+goal bookkeeping through `train.py` in test_sagg_walker."""
 
 
 import jax
@@ -14,7 +16,6 @@ from sra import goals as G
 from sra.envs.base import LOOP
 from sra.config import preset
 from sra.envs.walker import heading, wrap_angle
-from cli_helpers import train_main
 
 pytestmark = pytest.mark.quick_compile  # its programs run briefly: compiled with XLA's optimisations off (conftest.py)
 
@@ -277,30 +278,6 @@ def test_presets_and_goal_mode_checks():
 
 
 # ---------------------------------------------------------------------------------------------- the loop
-def test_train_py_walker_primitives_sagg_end_to_end(tmp_path, capsys):
-    """`python train.py --env walker_primitives --goals sagg --preset tiny`: 4 updates of 4 envs x 32 periods (of
-    a quarter of the default period: the loop's bookkeeping is checked here, the gait's physics above)."""
-    out = tmp_path / "run"
-    rc = train_main("--env", "walker_primitives", "--goals", "sagg", "--preset", "tiny", "--out", str(out),
-                    "--env-set", f"omega={8 * np.pi}", "--no-progress")
-    assert rc == 0, capsys.readouterr().err[-2000:]
-    assert "goals within reach" in capsys.readouterr().out
-    cfg, _ = preset("tiny", env="walker_primitives", goals="sagg")
-    with np.load(out / "metrics.npz") as data:
-        m = {k: data[k] for k in data.files}
-    per_update = cfg.num_envs * cfg.rollout_length  # one attempt (and episode) per decision
-    np.testing.assert_array_equal(m["attempts"], per_update)
-    np.testing.assert_array_equal(m["episodes"], per_update)
-    np.testing.assert_array_equal(m["goal_points"], np.cumsum(m["attempts"], axis=1))
-    assert np.all(m["attempts_dropped"] == 0) and np.all(m["reset_misses"] == 0) and np.all(m["nonfinite_env"] == 0)
-    assert np.all((m["competence"] >= -1) & (m["competence"] <= 0))
-    np.testing.assert_allclose(m["return"], m["competence"], rtol=1e-5)  # the reward is the competence
-    assert np.all((m["goal_reachable_frac"] > 0) & (m["goal_reachable_frac"] < 1))
-    assert m["goal_leaves"][0, -1] > 1  # the tiny tree (g_max 10) has split
-    for k in ("policy_loss", "value_loss", "policy_entropy", "distance_moved"):
-        assert np.all(np.isfinite(m[k])), k
-
-
 def test_evaluation_reads_the_walkers_outcome(prim):
     """`Trainer.evaluate` compares goals with the env's `achieved` (the walker's outcome, not an arm's hand): a
     policy set to the forward gait must score |goal - that gait's outcome|, replayed here by hand."""
