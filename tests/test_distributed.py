@@ -129,12 +129,14 @@ def test_launcher_stops_the_rest_when_one_fails_and_names_it(tmp_path):
 
 @pytest.mark.parametrize("address, words", [("nohost", "not HOST:PORT"), ("localhost:99999", "1..65535"),
                                             ("no-such-host.invalid:1234", "does not resolve")])
-def test_bad_coordinator_address_is_a_clear_error(address, words):
-    r = subprocess.run([sys.executable, "train.py", "--coordinator", address, "--num-processes", "2",
-                        "--process-id", "0", "--env", "point_mass", "--preset", "tiny"], cwd=ROOT, env=_env(),
-                       capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2 and words in r.stderr and address.split(":")[0] in r.stderr, r.stderr[-1500:]
-    assert "Traceback" not in r.stderr
+def test_bad_coordinator_address_is_a_clear_error(address, words, capsys):
+    """In this process: the address is checked before `jax.distributed.initialize` (nothing is joined or computed)."""
+    from cli_helpers import train_main
+    rc = train_main("--coordinator", address, "--num-processes", "2", "--process-id", "0", "--env", "point_mass",
+                    "--preset", "tiny")
+    err = capsys.readouterr().err
+    assert rc == 2 and words in err and address.split(":")[0] in err, err[-1500:]
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
 
 
 def test_importing_the_stack_leaves_the_backend_uninitialised():
