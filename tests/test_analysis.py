@@ -225,7 +225,8 @@ def test_fine_onset_grid_and_partial_run(tmp_path):
     text = analyze(grid).read_text()
     assert "Late window scaled" in text and (grid / FIGURE_DIR / FIGURES["onset_curve"]).is_file()
     partial = make_fake_run(tmp_path / "partial", onsets=(0, 400_000), entropies=(0.0,), seeds=2, updates=100)
-    assert "Partial run" in analyze(partial, tmp_path / "out").read_text()
+    text = analyze(partial, tmp_path / "out", figures=False).read_text()  # the text alone: no figures drawn
+    assert "Partial run" in text and "Not drawn for this report" in text and not (tmp_path / "out" / FIGURE_DIR).exists()
 
 
 def test_coinciding_conditions_are_not_testable(tmp_path, paper_run_20):
@@ -267,7 +268,7 @@ def test_coinciding_conditions_are_not_testable(tmp_path, paper_run_20):
     assert still.status == HELD and still.text.endswith(
         "under this budget onset2M_beta0 is the same program as onset400K_beta0 and onset800K_beta0, so the contrast "
         "rests on the other conditions")
-    text = analyze(tmp_path).read_text()
+    text = analyze(tmp_path, figures=False).read_text()  # the report's text is what this test reads
     top = text[:text.index("## Run")]
     assert "**Coinciding conditions:** 7 of 8 conditions are the same program" in top
     assert f"> - `onset400K_beta0`, `onset800K_beta0`, `onset2M_beta0`: {RECORDED_ONLY}" in top
@@ -329,18 +330,22 @@ def _cli(*args):
     )
 
 
-def test_cli(tmp_path, paper_run):
+def test_cli(tmp_path, paper_run, capsys):
+    """The entry point as a user runs it (a process of its own), the report alone (`--no-figures`: paper_report
+    draws every figure through the same `analyze`); its errors (test_cli_errors_are_one_line_with_exit_2 has the
+    flag errors) as one line."""
     out = tmp_path / "out"
-    ok = _cli(paper_run, "--out", out, "--window", "5e6:6e6", "--seed", "3")
+    ok = _cli(paper_run, "--out", out, "--window", "5e6:6e6", "--seed", "3", "--no-figures")
     assert ok.returncode == 0, ok.stderr
     assert str(out / "REPORT.md") in ok.stdout and (out / "REPORT.md").is_file()
+    assert "Not drawn for this report" in (out / "REPORT.md").read_text() and not (out / FIGURE_DIR).exists()
     missing = _cli(tmp_path / "nowhere")
     assert missing.returncode == 2
     assert str(tmp_path / "nowhere") in missing.stderr and "Traceback" not in missing.stderr
-    bad_window = _cli(paper_run, "--window", "6e6")
-    assert bad_window.returncode == 2 and "START:END" in bad_window.stderr
-    unknown = _cli(paper_run, "--out", out, "--metrics", "approx_kl,speed")
-    assert unknown.returncode == 2 and "'speed'" in unknown.stderr and "Traceback" not in unknown.stderr
+    from sra.analysis.__main__ import main
+    assert main([str(paper_run), "--out", str(out), "--metrics", "approx_kl,speed", "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert "'speed'" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
 
 
 @pytest.mark.parametrize("args, says", [

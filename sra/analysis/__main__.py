@@ -38,13 +38,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--still-touches", type=float, default=None, help="a learner with fewer late touches per "
                         "episode than this is 'still' (default 0.1)")
+    parser.add_argument("--no-figures", action="store_true", help="write REPORT.md only (drawing the figures is most "
+                        "of the time an analysis takes)")
     args = parser.parse_args(argv)
     if args.splits < 1:
         parser.error(f"--splits must be at least 1, got {args.splits}")
     try:
         extra = tuple(name for name in args.metrics.split(",") if name)
         path = analyze(args.run_dir, args.out, args.window, args.seed, args.splits, extra,
-                       still_touches=args.still_touches)
+                       still_touches=args.still_touches, figures=not args.no_figures)
     except AnalysisError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

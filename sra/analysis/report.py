@@ -390,6 +390,8 @@ def _figures_section(figures: dict[str, Path], out_dir: Path, res: Results) -> l
         "fig6": "Fig. 6: (a) distance moved per decision, (b) distance to optimal, mean and 95 % CI across learners",
         "onset_curve": "Late reward, still fraction and learner SD vs curriculum onset, with 95 % CIs",
     }
+    if not figures:
+        return ["## Figures", "", "Not drawn for this report (`--no-figures`).", ""]
     lines = ["## Figures", "", f"Every figure's env: {env}.", ""]
     for key, path in figures.items():
         rel = Path(os.path.relpath(path, out_dir)).as_posix()
@@ -437,11 +439,14 @@ def analyze(
     n_splits: int = N_SPLITS,
     extra_metrics: tuple[str, ...] = (),
     still_touches: float | None = None,
+    figures: bool = True,
 ) -> Path:
     """Load a run, compute everything, write figures and REPORT.md into out_dir (default: the run directory).
 
     extra_metrics: more metric names of the run (e.g. "policy_entropy") for the late-window table.
     still_touches: the "still" threshold in late touches per episode (default `results.STILL_TOUCHES`).
+    figures: False writes REPORT.md alone (the same text, its figure section saying none were drawn): drawing the
+    figures is most of an analysis's time.
     """
     from .results import STILL_TOUCHES
     run = load_run(run_dir)
@@ -450,7 +455,7 @@ def analyze(
     res = compute_results(run, window=window, seed=seed, n_splits=n_splits, extra_metrics=tuple(extra_metrics),
                           still_touches=STILL_TOUCHES if still_touches is None else still_touches)
     found = findings(res)
-    figures = make_figures(res, out_dir / FIGURE_DIR)
+    drawn = make_figures(res, out_dir / FIGURE_DIR) if figures else {}
     path = out_dir / REPORT_NAME
-    path.write_text(render_report(res, found, figures, out_dir))
+    path.write_text(render_report(res, found, drawn, out_dir))
     return path
