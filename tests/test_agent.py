@@ -122,7 +122,7 @@ def test_load_errors(tmp_path, goal_run):
         sra.load(d, learner=5)
 
 
-def test_sra_play_prints_episodes_and_errors_cleanly(goal_run, tmp_path):
+def test_sra_play_prints_episodes_and_reuses_its_compiled_rollout(goal_run, tmp_path):
     d, _, _ = goal_run
     play = [sys.executable, "-m", "sra.agent"]
     cache = tmp_path / "xla"
@@ -135,8 +135,13 @@ def test_sra_play_prints_episodes_and_errors_cleanly(goal_run, tmp_path):
     # The first process wrote the rollout's program; the second loaded it and played the same episodes.
     assert any(f.name.startswith("jit_run") for f in cache.iterdir()), sorted(cache.iterdir())
     assert runs[1].stdout == runs[0].stdout
-    bad = subprocess.run(play + [str(tmp_path / "nope")], capture_output=True, text=True, timeout=600, cwd=ROOT)
-    assert bad.returncode == 2 and "does not exist" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_sra_play_of_a_missing_run_is_one_line_with_exit_2(tmp_path, capsys):
+    from sra.agent import main
+    assert main([str(tmp_path / "nope")]) == 2
+    err = capsys.readouterr().err
+    assert "does not exist" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
 
 
 def test_the_rollout_compiled_ahead_from_shapes_is_the_one_played(goal_run, monkeypatch):
