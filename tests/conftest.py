@@ -115,20 +115,18 @@ def _quick_compile(request):
 
 
 SECONDS = {
-    "test_env_contract": 123, "test_walker": 109, "test_distributed": 109, "test_golden": 109, "test_cli_use": 98,
-    "test_notebooks": 96, "test_loop": 94, "test_envs": 90, "test_learning": 87, "test_fidelity": 78,
-    "test_sagg_walker": 70, "test_agent": 67, "test_plasticity": 57, "test_walker_critical_period": 70,
-    "test_render": 23, "test_goal_reacher": 48, "test_babbling": 48, "test_point_mass": 42, "test_analysis": 36,
-    "test_first_hour": 32, "test_bench": 31, "test_sagg_reacher": 30, "test_alpgmm": 23, "test_goals": 19,
-    "test_hinge_chain": 18, "test_ppo": 17, "test_analysis_stats": 3, "test_core_names": 1, "test_docs": 1,
-    "test_merge": 1,
+    "test_env_contract": 120, "test_distributed": 98, "test_golden": 92, "test_notebooks": 75, "test_loop": 74,
+    "test_cli_use": 70, "test_learning": 68, "test_fidelity": 63, "test_agent": 56, "test_walker_critical_period": 51,
+    "test_envs": 50, "test_babbling": 44, "test_plasticity": 43, "test_sagg_walker": 41, "test_goal_reacher": 41,
+    "test_walker": 31, "test_sagg_reacher": 29, "test_first_hour": 29, "test_point_mass": 28, "test_bench": 24,
+    "test_alpgmm": 21, "test_analysis": 20, "test_ppo": 19, "test_hinge_chain": 16, "test_goals": 16,
+    "test_render": 13, "test_core_names": 1, "test_analysis_stats": 1, "test_merge": 1, "test_docs": 1,
 }
-"""Each test file's seconds in a full run on the 2-core CPU (summed `--durations=0` at 08b4e9a, 2026-12-24;
-test_render, test_plasticity and test_walker_critical_period at e6f36b9): the order the workers take files in. xdist
-hands whole files (`--dist loadfile`) to whichever worker is nearly idle, in collection order, so the longest go
-first and the short ones even out the two workers' end times (its default order, by number of tests, ran files of a
-few long tests such as test_learning last). A file not listed goes first (its cost unknown); a stale number only
-costs balance."""
+"""Each test file's seconds in a full run on the 2-core CPU (summed `--durations=0` after 2026-12-25's test cuts, two
+workers, 634 s): the order the workers take files in. xdist hands whole files (`--dist loadfile`) to whichever
+worker is nearly idle, in collection order, so the longest go first and the short ones even out the two workers'
+end times (its default order, by number of tests, ran files of a few long tests such as test_learning last). A file
+not listed goes first (its cost unknown); a stale number only costs balance."""
 
 
 def pytest_collection_modifyitems(session, config, items):
