@@ -75,7 +75,7 @@ def test_rollout_episodes_and_policy(goal_run):
     # Each episode's return is the sum of its decisions' rewards.
     np.testing.assert_allclose(a.episodes["return"], a.trajectory.reward.reshape(3, 8).sum(1), rtol=1e-5)
     assert set(a.episodes) >= {"return", "length", "touches", "distance_to_goal"}
-    obs = agent.env.reset(jax.random.PRNGKey(0)).obs
+    obs = jax.jit(agent.env.reset)(jax.random.PRNGKey(0)).obs
     mean = agent.policy(obs)
     assert mean.shape == (4,) and np.all(np.abs(mean) <= 1.0)
     np.testing.assert_array_equal(agent.policy(obs), mean)  # deterministic

@@ -256,7 +256,7 @@ def test_held_out_goals_are_fixed_reachable_and_not_trivial(name):
     np.testing.assert_array_equal(goals, env.held_out_goals(64))  # seeded: the same set every time
     assert np.all(np.asarray(env.reachable(jnp.asarray(goals))))
     assert np.all((goals >= env.goal_lower) & (goals <= env.goal_upper))
-    start = np.asarray(env.achieved(env.reset(jax.random.PRNGKey(3))))
+    start = np.asarray(env.achieved(jax.jit(env.reset)(jax.random.PRNGKey(3))))
     assert np.all(np.linalg.norm(goals - start, axis=1) > env.success_radius)
     assert len(np.unique(goals, axis=0)) == 64
     # Never drawn in training: no training draw (uniform or oracle, any key) lands on a held-out goal.

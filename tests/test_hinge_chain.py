@@ -59,10 +59,11 @@ def test_filled_kinematics_equal_mjxs():
     `mjx.kinematics` (bodies, inertial frames, joints, geoms, sites)."""
     from mujoco import mjx
     env = envs.make("sequential_reacher", dynamics="analytic")
-    data = env.reset(jax.random.PRNGKey(0)).pipeline_state
+    data = jax.jit(env.reset)(jax.random.PRNGKey(0)).pipeline_state  # compiled: MJX op by op is ~4x slower
     fill = jax.jit(env._chain.fill_kinematics)
+    kinematics = jax.jit(mjx.kinematics)
     for qpos in np.random.default_rng(3).uniform(-3, 3, (4, 4)):
-        ref = mjx.kinematics(env.mjx_model, data.replace(qpos=_f32(qpos)))
+        ref = kinematics(env.mjx_model, data.replace(qpos=_f32(qpos)))
         got = fill(data, _f32(qpos))
         for name in ("xpos", "xquat", "xmat", "xipos", "ximat", "xanchor", "xaxis", "geom_xpos", "geom_xmat",
                      "site_xpos", "site_xmat"):
