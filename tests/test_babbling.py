@@ -72,15 +72,17 @@ def test_arm_noise_and_test_set(arm):
 def test_walker_outcome_is_the_primitive_env():
     """The outcome of a command is the primitive walker's step from its reset state (`outcome` steps `_rest`):
     `_rest`'s physics is a fresh episode's whatever the key (no reset noise; the key draws only the task's goal),
-    so one compiled step serves both."""
+    and `execute` equals the env's own step from a reset of another key."""
     from sra.babbling.envs import WalkerOutcome
     w = WalkerOutcome()
     fresh = jax.jit(w.env.reset)(jax.random.PRNGKey(5))
     for a, b in zip(jax.tree.leaves(w._rest.pipeline_state), jax.tree.leaves(fresh.pipeline_state)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     m = jnp.concatenate([jnp.zeros(8), 0.8 * jnp.ones(8), jnp.linspace(-1, 1, 8)])
-    execute = jax.jit(lambda m: w.execute(jax.random.PRNGKey(0), m))  # one primitive step in the program
+    execute = jax.jit(lambda m: w.execute(jax.random.PRNGKey(0), m))
     s = np.asarray(execute(m))
+    direct = jax.jit(lambda s0, m: w.env.step(s0, m).metrics["outcome"])(fresh, m)  # the env itself, another key
+    np.testing.assert_allclose(s, direct, atol=1e-5)  # deterministic: the key does not matter
     assert np.all((s >= w.s_lower_array) & (s <= w.s_upper_array)) and np.linalg.norm(s) > 0.05  # it moved
     assert w.m_dim == 24 and np.allclose(execute(jnp.zeros(24)), 0, atol=0.05)  # standing still: no outcome
 

@@ -85,6 +85,8 @@ def test_constant_hand_observation_is_the_forearm_frame_offset():
     env = envs.make("sequential_reacher", "paper")
     unity = dataclasses.asdict(envs.make_config("sequential_reacher", "unity"))
     assert unity["hand_obs"] == "constant" and env.config.hand_obs == "true"
+    paper = dataclasses.asdict(env.config)
+    assert {k for k in paper if paper[k] != unity[k]} <= set(TRACED_PARAMS)  # the one program is unity's too
     reset, step = jax.jit(env.reset), jax.jit(env.step)
     action = jnp.asarray([0.9, -0.4, 0.6, 0.8])
     for constant in (False, True):

@@ -2,6 +2,8 @@
 `train.py --sweep sagg_walker` (4 conditions x 2 seeds x 2 updates of 2 envs x 16 primitives, one chunk per
 update, primitives of a quarter period) whose run directory and REPORT.md are checked against metrics.npz."""
 
+import contextlib
+import io
 import json
 import re
 
@@ -29,15 +31,17 @@ FIGURES = ("fig_reachable.png", "fig_eval_error.png", "fig_mcsagg.png", "fig_reg
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("sagg_walker") / "run"
-    rc = train_main("--sweep", "sagg_walker", "--seeds", ",".join(map(str, SEEDS)), "--steps", "64", "--preset",
-                    "tiny", "--envs-per-learner", "2", "--rollout-length", "16", "--minibatch-size", "16",
-                    "--updates-per-chunk", "1", "--env-set", f"omega={SHORT_OMEGA}", "--out", str(out),
-                    "--no-progress")
-    assert rc == 0
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        rc = train_main("--sweep", "sagg_walker", "--seeds", ",".join(map(str, SEEDS)), "--steps", "64", "--preset",
+                        "tiny", "--envs-per-learner", "2", "--rollout-length", "16", "--minibatch-size", "16",
+                        "--updates-per-chunk", "1", "--env-set", f"omega={SHORT_OMEGA}", "--out", str(out),
+                        "--no-progress")
+    assert rc == 0, printed.getvalue()[-2000:]
     with np.load(out / "metrics.npz") as data:
         metrics = {k: data[k] for k in data.files}
     spec = json.loads((out / "config.json").read_text())
-    return out, spec, metrics
+    return out, spec, metrics, printed.getvalue()
 
 
 def _late(rows):
@@ -82,7 +86,7 @@ def test_held_out_goals_inside_the_ellipse_fixed_and_off_the_targets():
 
 
 def test_run_directory_metrics_and_snapshots(run):
-    out, spec, m = run
+    out, spec, m, _ = run
     assert spec["sweep"] == "sagg_walker" and [c["name"] for c in spec["conditions"]] == NAMES
     assert spec["config"]["env"] == "walker_primitives" and spec["config"]["goals"] == "switch"
     for f in ("REPORT.md", "progress.csv") + FIGURES:
@@ -115,7 +119,8 @@ def test_run_directory_metrics_and_snapshots(run):
 def test_the_loops_goal_bookkeeping_on_the_walker(run):
     """The goal-conditioned loop's bookkeeping on the primitive walker, through `train.py` (one attempt and one
     episode per decision, every outcome reaching the sampler, the reward the competence), on this module's run."""
-    _, spec, m = run
+    _, spec, m, printed = run
+    assert "goals within reach" in printed, printed[-2000:]  # the goal curriculum's end-of-run summary
     config = Config.from_json(spec["config"])
     per_update = config.num_envs * config.rollout_length
     np.testing.assert_array_equal(m["attempts"], per_update)
@@ -136,7 +141,7 @@ def _row(report, name):
 
 
 def test_report_numbers_match_the_metrics(run):
-    out, _, m = run
+    out, _, m, _ = run
     report = (out / "REPORT.md").read_text()
     cond = m["condition"]
     for i, name in enumerate(NAMES):

@@ -376,7 +376,7 @@ def _groups(res: Results) -> list[str]:
     return lines + [""]
 
 
-def _figures_section(figures: dict[str, Path], out_dir: Path, res: Results) -> list[str]:
+def _figures_section(figures: dict[str, Path] | None, out_dir: Path, res: Results) -> list[str]:
     env = res.env_title
     captions = {
         "late": "Late window: each learner's late mean (points; hollow: still) beside the condition mean and its "
@@ -390,7 +390,7 @@ def _figures_section(figures: dict[str, Path], out_dir: Path, res: Results) -> l
         "fig6": "Fig. 6: (a) distance moved per decision, (b) distance to optimal, mean and 95 % CI across learners",
         "onset_curve": "Late reward, still fraction and learner SD vs curriculum onset, with 95 % CIs",
     }
-    if not figures:
+    if figures is None:  # analyze(figures=False)
         return ["## Figures", "", "Not drawn for this report (`--no-figures`).", ""]
     lines = ["## Figures", "", f"Every figure's env: {env}.", ""]
     for key, path in figures.items():
@@ -411,8 +411,8 @@ def _coinciding_note(res: Results) -> list[str]:
     return lines + [""]
 
 
-def render_report(res: Results, found: list[Finding], figures: dict[str, Path], out_dir: Path) -> str:
-    """The report's Markdown text."""
+def render_report(res: Results, found: list[Finding], figures: dict[str, Path] | None, out_dir: Path) -> str:
+    """The report's Markdown text (`figures`: the drawn figures by key, or None where none were drawn)."""
     lines = [f"# Critical-period analysis: {res.run.path.name}", ""]
     run = res.run
     lines += [f"Env: {res.env_title}.", ""]
@@ -455,7 +455,7 @@ def analyze(
     res = compute_results(run, window=window, seed=seed, n_splits=n_splits, extra_metrics=tuple(extra_metrics),
                           still_touches=STILL_TOUCHES if still_touches is None else still_touches)
     found = findings(res)
-    drawn = make_figures(res, out_dir / FIGURE_DIR) if figures else {}
+    drawn = make_figures(res, out_dir / FIGURE_DIR) if figures else None
     path = out_dir / REPORT_NAME
     path.write_text(render_report(res, found, drawn, out_dir))
     return path
