@@ -117,10 +117,7 @@ def _record(name):
     length = getattr(env.config, "episode_length", SHORT)
     steps = 2 * length + 1
 
-    def run(key):
-        k_reset, k_run = jax.random.split(key)
-        first = stack.reset(jax.random.split(k_reset, BATCH))
-
+    def roll(first, k_run):
         def step(s, k):
             action = jax.random.uniform(k, (BATCH, env.action_size), minval=-1.0, maxval=1.0)
             nxt = stack.step(s, action)
@@ -132,9 +129,17 @@ def _record(name):
         last, out = jax.lax.scan(step, first, jax.random.split(k_run, steps))
         return first, last, out
 
+    def run(keys):
+        k_reset, k_run = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
+        # The learners' first states come out of their own vmap, so every leaf has the learner axis when the rollout
+        # is vmapped: its scan's carry is batched from the start, and jax batches the scan body once instead of
+        # twice (a reset's key-independent leaves are unbatched inside one vmap over both).
+        first = jax.vmap(lambda k: stack.reset(jax.random.split(k, BATCH)))(k_reset)
+        return jax.vmap(roll)(first, k_run)
+
     # Two learners x BATCH envs under jit(vmap(...)), as the training loop runs the stack; the tests read learner 0
     # and check that the other learner's randomness differs.
-    first, last, out = jax.device_get(jax.jit(jax.vmap(run))(jax.random.split(jax.random.PRNGKey(0), LEARNERS)))
+    first, last, out = jax.device_get(jax.jit(run)(jax.random.split(jax.random.PRNGKey(0), LEARNERS)))
     assert not np.array_equal(out["reward"][0], out["reward"][1]), name
     learner0 = lambda tree: jax.tree.map(lambda x: x[0], tree)  # noqa: E731
     return name, env, length, learner0(first), learner0(last), learner0(out)
