@@ -117,6 +117,10 @@ def parser(studies: Optional[Dict] = None) -> argparse.ArgumentParser:
                    "each running its share of the learners (one per core: 1.9x the decisions/s at 12 learners on "
                    "2 cores); results then differ from one device's at float rounding, as for any other batching "
                    "of the learners. No effect on a GPU")
+    g.add_argument("--compile-cache", default=os.environ.get("SRA_COMPILE_CACHE") or None, metavar="DIR",
+                   help="keep the compiled programs in DIR (JAX's persistent compilation cache, at most 1 GiB): a rerun "
+                   "or --resume of the same config and learner count loads them instead of compiling (default "
+                   "$SRA_COMPILE_CACHE if set, else off)")
     d = p.add_argument_group("several processes / hosts (jax.distributed; see sra/distributed.py, README)")
     d.add_argument("--distributed", action="store_true", help="join a multi-process run: every process runs this "
                    "same command; the learners are sharded over all processes' devices. Without the flags below "
@@ -129,7 +133,7 @@ def parser(studies: Optional[Dict] = None) -> argparse.ArgumentParser:
 
 
 RESUME_FLAGS = ("resume", "steps", "checkpoint_every", "no_progress", "log_format", "tensorboard", "no_analysis",
-                "debug", "stop_after", "distributed", "coordinator", "num_processes", "process_id")
+                "debug", "stop_after", "compile_cache", "distributed", "coordinator", "num_processes", "process_id")
 """What may be given with --resume: the budget (--steps extends a run) and how the run is watched."""
 
 
@@ -236,6 +240,8 @@ def run(args) -> int:
     from sra import study as study_registry
     _cpu_devices(args.cpu_devices)
     _join(args)
+    if args.compile_cache:
+        _compile_cache(args.compile_cache)
     if getattr(args, "seed", None) is not None:
         if args.seed < 0:
             raise UsageError(f"--seed must be >= 0, got {args.seed}")
@@ -320,6 +326,16 @@ def latest_checkpoint(run_dir: str) -> Optional[int]:
     path = os.path.join(run_dir, "checkpoints")
     steps = [int(n) for n in os.listdir(path) if n.isdigit()] if os.path.isdir(path) else []
     return max(steps) if steps else None
+
+
+def _compile_cache(path: str) -> None:
+    """--compile-cache: JAX's persistent compilation cache in `path` (sra-play's, `sra.agent.enable_compile_cache`).
+    Off by default for training: in one long test process, writing a training program to the cache once aborted
+    the process (jax 0.10.2 on the CPU, never reproduced in a single run); the GPU scripts use it throughout."""
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise UsageError(f"--compile-cache {path} is a file, not a directory")
+    from sra.agent import enable_compile_cache
+    enable_compile_cache(path)
 
 
 def _cpu_devices(n: Optional[int]) -> None:

@@ -70,6 +70,7 @@ def test_resume_steps_extends_a_finished_run_as_if_it_had_that_budget(tmp_path):
     (("--grid", "onsett=0,1"), "unknown Hyper field(s) ['onsett']"),
     (("--option", "groups=paper"), "--option ['groups'] needs --sweep"),
     (("--sweep", "fidelity", "--option", "nope=1", "--preset", "tiny"), "unknown option(s) nope for study 'fidelity'"),
+    (("--compile-cache", __file__), f"--compile-cache {__file__} is a file, not a directory"),
 ])
 def test_user_errors_exit_2_with_one_line(args, message, capsys):
     assert train_main(*args) == 2
@@ -148,13 +149,15 @@ def test_a_sweep_with_preset_tiny_uses_the_presets_budget(tmp_path, capsys):
 
 def test_cpu_devices_shard_the_learners_and_come_before_any_device_use(tmp_path, capsys):
     """--cpu-devices 2 runs the learners as two XLA CPU devices (a fresh process: the flag must come before
-    anything touches a device), and in a process whose backend is up it is a one-line error."""
-    out = str(tmp_path / "two")
+    anything touches a device), and in a process whose backend is up it is a one-line error. The same process
+    keeps its compiled programs with --compile-cache (JAX's cache is per process, so it is tested here)."""
+    out, cache = str(tmp_path / "two"), tmp_path / "xla"
     proc = subprocess.run([sys.executable, os.path.join(ROOT, "train.py"), *TINY, "--seeds", "3", "--steps", "256",
-                           "--cpu-devices", "2", "--out", out, "--no-progress"], capture_output=True, text=True,
-                          timeout=600)
+                           "--cpu-devices", "2", "--out", out, "--no-progress", "--compile-cache", str(cache)],
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "on 2 CPU device(s)" in proc.stdout, proc.stdout[:1000]
+    assert any(f.name.startswith("jit_run_chunk-") for f in cache.iterdir()), sorted(cache.iterdir())
     with np.load(os.path.join(out, "metrics.npz")) as m:
         assert m["return"].shape[0] == 3 and list(m["seed"]) == [0, 1, 2]  # the padded 4th learner dropped
     import jax
