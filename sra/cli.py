@@ -335,7 +335,10 @@ def _compile_cache(path: str) -> None:
     if os.path.exists(path) and not os.path.isdir(path):
         raise UsageError(f"--compile-cache {path} is a file, not a directory")
     from sra.agent import enable_compile_cache
-    enable_compile_cache(path)
+    try:
+        enable_compile_cache(path)
+    except OSError as e:
+        raise UsageError(f"--compile-cache {path}: {e.strerror or e}") from None
 
 
 def _cpu_devices(n: Optional[int]) -> None:
