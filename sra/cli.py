@@ -197,7 +197,7 @@ def _check_resume_flags(p: argparse.ArgumentParser, args) -> None:
                          f"with --resume: {allowed}; --steps N extends a finished run to N steps)")
 
 
-def _config_from_args(args, default_preset: str, study_config=None) -> Config:
+def _config_from_args(args, default_preset: str, study_config=None, curricula_config=None) -> Config:
     from sra import curricula, envs
     overrides = {"env": args.env, "env_preset": args.env_preset}
     study_config = dict(study_config or {})
@@ -220,7 +220,8 @@ def _config_from_args(args, default_preset: str, study_config=None) -> Config:
         value = getattr(args, flag, None)
         if value is not None:
             overrides[field] = value
-    overrides.update(curricula.from_flags(args)["config"])  # the curricula's static fields (e.g. a goal sampler)
+    # The curricula's static fields (e.g. a goal sampler); `run` passes what it read of the flags already.
+    overrides.update(curricula.from_flags(args)["config"] if curricula_config is None else curricula_config)
     overrides.update(study_config)  # what a study compares (its env, its samplers) is not a flag's to change
     return preset(args.preset or env_preset or default_preset, **overrides)
 
@@ -251,9 +252,10 @@ def run(args) -> int:
     study = study_registry.get(args.sweep) if args.sweep is not None else None
     if study is not None and args.steps is None and args.preset is None:
         args.steps = study.steps
-    config, base = _config_from_args(args, study.preset if study else "cpu", study.config if study else None)
-    config, budget_note = _budget(config, args, study)
     flags = curricula.from_flags(args)
+    config, base = _config_from_args(args, study.preset if study else "cpu", study.config if study else None,
+                                     flags["config"])
+    config, budget_note = _budget(config, args, study)
     # The base learner: the curricula's command-line defaults, the study's values, then the flags given.
     hyper = {**flags["defaults"], **(study.hyper if study else {}), **flags["hyper"]}
     for flag, field in (("entropy_coef", "entropy_coef"), ("lr", "learning_rate")):
