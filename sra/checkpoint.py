@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 from typing import Any, Optional
 
 import jax
@@ -52,6 +53,7 @@ class Checkpointer:
             saved = self._mngr.restore(int(update), args=ocp.args.StandardRestore(_saveable(abstract_state)))
             return _unsaveable(saved, abstract_state)
         except Exception as e:  # orbax raises many types for truncated / mismatched trees
+            _drop_closed_loop_callbacks()
             raise CheckpointError(
                 f"checkpoint {update} in {self.run_dir} could not be restored ({type(e).__name__}: "
                 f"{str(e)[:300]}). It is corrupt or was written by a different configuration; the files "
@@ -60,6 +62,27 @@ class Checkpointer:
 
     def close(self) -> None:
         self._mngr.close()
+
+
+def _drop_closed_loop_callbacks() -> None:
+    """Keep a failed restore's stragglers quiet. When orbax's restore fails part-way, tensorstore's I/O threads still
+    finish the reads it stopped waiting for, and each calls back into the asyncio loop that orbax has closed by then:
+    Python would print every such `RuntimeError: Event loop is closed` (raised in asyncio's `call_soon_threadsafe`)
+    as an ignored exception after the run's one-line error. From the first failed restore on, the process's
+    unraisable-exception hook drops exactly those and passes every other one on to the hook it replaced."""
+    previous = sys.unraisablehook
+    if getattr(previous, "drops_closed_loop_callbacks", False):
+        return
+
+    def hook(unraisable):
+        tb = unraisable.exc_traceback
+        if (unraisable.exc_type is RuntimeError and str(unraisable.exc_value) == "Event loop is closed"
+                and tb is not None and tb.tb_frame.f_code.co_name == "call_soon_threadsafe"):
+            return
+        previous(unraisable)
+
+    hook.drops_closed_loop_callbacks = True
+    sys.unraisablehook = hook
 
 
 def _saveable(tree: Any) -> dict:

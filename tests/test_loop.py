@@ -7,6 +7,8 @@ test_fidelity and test_learning; tests/test_hinge_chain.py holds the two to each
 import dataclasses
 import json
 import os
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -229,6 +231,14 @@ def test_corrupt_checkpoint_is_a_clear_error_and_files_survive(tmp_path, tiny):
     before = sorted(os.listdir(ckpt_dir))
     with pytest.raises(CheckpointError, match="could not be restored"):
         sweep.run(cfg, learners, str(run_dir), progress=False, resume=True)
+    assert sorted(os.listdir(ckpt_dir)) == before
+    # From the command line, in a process of its own: one line, and none of the "Event loop is closed" tracebacks
+    # that tensorstore's reads still in flight printed after it (sra.checkpoint drops exactly those).
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    cli = subprocess.run([sys.executable, os.path.join(root, "train.py"), "--resume", str(run_dir)],
+                         capture_output=True, text=True, timeout=300, cwd=root)
+    assert cli.returncode == 2 and "could not be restored" in cli.stderr, cli.stderr[-2000:]
+    assert len(cli.stderr.strip().splitlines()) == 1, cli.stderr[-3000:]
     assert sorted(os.listdir(ckpt_dir)) == before
 
 
