@@ -11,6 +11,7 @@ newest `max_to_keep` are kept), so an interrupted save never damages the previou
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import sys
@@ -49,11 +50,11 @@ class Checkpointer:
         update = self.latest() if update is None else update
         if update is None:
             raise CheckpointError(f"no checkpoint under {os.path.join(self.run_dir, 'checkpoints')}")
+        _quiet_restore_stragglers()  # before the restore: a failing one's stragglers may come while it raises
         try:
             saved = self._mngr.restore(int(update), args=ocp.args.StandardRestore(_saveable(abstract_state)))
             return _unsaveable(saved, abstract_state)
         except Exception as e:  # orbax raises many types for truncated / mismatched trees
-            _drop_closed_loop_callbacks()
             raise CheckpointError(
                 f"checkpoint {update} in {self.run_dir} could not be restored ({type(e).__name__}: "
                 f"{str(e)[:300]}). It is corrupt or was written by a different configuration; the files "
@@ -64,14 +65,19 @@ class Checkpointer:
         self._mngr.close()
 
 
-def _drop_closed_loop_callbacks() -> None:
-    """Keep a failed restore's stragglers quiet. When orbax's restore fails part-way, tensorstore's I/O threads still
-    finish the reads it stopped waiting for, and each calls back into the asyncio loop that orbax has closed by then:
-    Python would print every such `RuntimeError: Event loop is closed` (raised in asyncio's `call_soon_threadsafe`)
-    as an ignored exception after the run's one-line error. From the first failed restore on, the process's
-    unraisable-exception hook drops exactly those and passes every other one on to the hook it replaced."""
+def _quiet_restore_stragglers() -> None:
+    """Keep a failed restore's stragglers quiet, so that its CheckpointError is the one line a user sees. When
+    orbax's restore fails part-way, the rest of its concurrent work still ends after it:
+    - tensorstore's I/O threads finish the reads orbax stopped waiting for and call back into the asyncio loop that
+      orbax has closed by then; Python would print each `RuntimeError: Event loop is closed` (raised in asyncio's
+      `call_soon_threadsafe`) as an ignored exception;
+    - orbax's other metadata reads fail on the same damage, and asyncio logs each such task as "Task exception was
+      never retrieved" when it is collected.
+    Installed before the first restore (the first stragglers can come while orbax is still raising) and kept for the
+    process: the unraisable-exception hook drops exactly the first kind and passes every other exception on to the
+    hook it replaced; a filter on the `asyncio` logger drops exactly the second kind for orbax's tasks."""
     previous = sys.unraisablehook
-    if getattr(previous, "drops_closed_loop_callbacks", False):
+    if getattr(previous, "quiets_restore_stragglers", False):
         return
 
     def hook(unraisable):
@@ -81,8 +87,13 @@ def _drop_closed_loop_callbacks() -> None:
             return
         previous(unraisable)
 
-    hook.drops_closed_loop_callbacks = True
+    def orbax_task_left_unretrieved(record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        return not (text.startswith("Task exception was never retrieved") and "orbax" in text)
+
+    hook.quiets_restore_stragglers = True
     sys.unraisablehook = hook
+    logging.getLogger("asyncio").addFilter(orbax_task_left_unretrieved)
 
 
 def _saveable(tree: Any) -> dict:

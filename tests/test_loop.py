@@ -19,7 +19,7 @@ from sra import sweep
 from sra.checkpoint import CheckpointError
 from sra.config import Config, Hyper, preset
 from sra.loop import cached_trainer, metric_names
-from cli_helpers import train_main
+from cli_helpers import ROOT, train_main
 
 ANALYTIC = (("dynamics", "analytic"),)
 
@@ -232,11 +232,11 @@ def test_corrupt_checkpoint_is_a_clear_error_and_files_survive(tmp_path, tiny):
     with pytest.raises(CheckpointError, match="could not be restored"):
         sweep.run(cfg, learners, str(run_dir), progress=False, resume=True)
     assert sorted(os.listdir(ckpt_dir)) == before
-    # From the command line, in a process of its own: one line, and none of the "Event loop is closed" tracebacks
-    # that tensorstore's reads still in flight printed after it (sra.checkpoint drops exactly those).
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    cli = subprocess.run([sys.executable, os.path.join(root, "train.py"), "--resume", str(run_dir)],
-                         capture_output=True, text=True, timeout=300, cwd=root)
+    # From the command line, in a process of its own: one line, without what orbax's concurrent work still printed
+    # around it (tensorstore's "Event loop is closed" tracebacks, asyncio's "Task exception was never retrieved" for
+    # orbax's other reads: sra.checkpoint drops exactly those).
+    cli = subprocess.run([sys.executable, os.path.join(ROOT, "train.py"), "--resume", str(run_dir)],
+                         capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert cli.returncode == 2 and "could not be restored" in cli.stderr, cli.stderr[-2000:]
     assert len(cli.stderr.strip().splitlines()) == 1, cli.stderr[-3000:]
     assert sorted(os.listdir(ckpt_dir)) == before
