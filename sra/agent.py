@@ -367,9 +367,16 @@ def enable_compile_cache(path: str) -> None:
     """Keep compiled XLA programs in `path` (JAX's persistent compilation cache), so a later process that compiles
     the same program (sra-play of any run with the same env and network shapes) loads it instead: on a 2-core CPU
     the rollout's compile is about 5 s of a 3-episode sra-play. Only programs that took >= 1 s to compile are kept.
-    Reads and writes hold a file lock (the size cap turns JAX's locking on), so concurrent processes are safe."""
+    Reads and writes hold a file lock (the size cap turns JAX's locking on), so concurrent processes are safe.
+    A path that is a file, or a directory that cannot be made, is a ValueError naming it (sra-play's and train.py's
+    `--compile-cache`)."""
     import filelock  # noqa: F401  (a dependency: JAX only locks the cache when it is importable)
-    os.makedirs(path, exist_ok=True)
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise ValueError(f"--compile-cache {path} is a file, not a directory")
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"--compile-cache {path}: {e.strerror or e}") from None
     jax.config.update("jax_compilation_cache_dir", path)
     jax.config.update("jax_compilation_cache_max_size", COMPILE_CACHE_BYTES)
 

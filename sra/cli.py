@@ -197,8 +197,8 @@ def _check_resume_flags(p: argparse.ArgumentParser, args) -> None:
                          f"with --resume: {allowed}; --steps N extends a finished run to N steps)")
 
 
-def _config_from_args(args, default_preset: str, study_config=None, curricula_config=None) -> Config:
-    from sra import curricula, envs
+def _config_from_args(args, default_preset: str, study_config, curricula_config: Dict) -> Config:
+    from sra import envs
     overrides = {"env": args.env, "env_preset": args.env_preset}
     study_config = dict(study_config or {})
     env_overrides = list(study_config.pop("env_overrides", ()))
@@ -220,8 +220,7 @@ def _config_from_args(args, default_preset: str, study_config=None, curricula_co
         value = getattr(args, flag, None)
         if value is not None:
             overrides[field] = value
-    # The curricula's static fields (e.g. a goal sampler); `run` passes what it read of the flags already.
-    overrides.update(curricula.from_flags(args)["config"] if curricula_config is None else curricula_config)
+    overrides.update(curricula_config)  # the curricula's static fields from their flags (e.g. a goal sampler)
     overrides.update(study_config)  # what a study compares (its env, its samplers) is not a flag's to change
     return preset(args.preset or env_preset or default_preset, **overrides)
 
@@ -331,16 +330,12 @@ def latest_checkpoint(run_dir: str) -> Optional[int]:
 
 
 def _compile_cache(path: str) -> None:
-    """--compile-cache: JAX's persistent compilation cache in `path` (sra-play's, `sra.agent.enable_compile_cache`).
-    Off by default for training: in one long test process, writing a training program to the cache once aborted
-    the process (jax 0.10.2 on the CPU, never reproduced in a single run); the GPU scripts use it throughout."""
-    if os.path.exists(path) and not os.path.isdir(path):
-        raise UsageError(f"--compile-cache {path} is a file, not a directory")
+    """--compile-cache: JAX's persistent compilation cache in `path` (sra-play's, `sra.agent.enable_compile_cache`,
+    which names a bad path). Off by default for training: in one long test process, writing a training program to the
+    cache once aborted the process (jax 0.10.2 on the CPU, never reproduced in a single run); the GPU scripts use it
+    throughout."""
     from sra.agent import enable_compile_cache
-    try:
-        enable_compile_cache(path)
-    except OSError as e:
-        raise UsageError(f"--compile-cache {path}: {e.strerror or e}") from None
+    enable_compile_cache(path)
 
 
 def _cpu_devices(n: Optional[int]) -> None:

@@ -137,11 +137,15 @@ def test_sra_play_prints_episodes_and_reuses_its_compiled_rollout(goal_run, tmp_
     assert runs[1].stdout == runs[0].stdout
 
 
-def test_sra_play_of_a_missing_run_is_one_line_with_exit_2(tmp_path, capsys):
+def test_sra_play_of_a_missing_run_or_a_bad_cache_is_one_line_with_exit_2(tmp_path, capsys):
     from sra.agent import main
     assert main([str(tmp_path / "nope")]) == 2
     err = capsys.readouterr().err
     assert "does not exist" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    # A compile cache that is a file: named, before anything is loaded (train.py's --compile-cache says the same).
+    assert main([str(tmp_path / "nope"), "--compile-cache", __file__]) == 2
+    err = capsys.readouterr().err
+    assert f"--compile-cache {__file__} is a file, not a directory" in err and len(err.strip().splitlines()) == 1, err
 
 
 def test_the_rollout_compiled_ahead_from_shapes_is_the_one_played(goal_run, monkeypatch):
